@@ -1,0 +1,24 @@
+// c3d.hpp: C3D files (FORMATS.md §1): Intel, DEC and MIPS; integer and float storage.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "mocarc/error.hpp"
+#include "mocarc/recording.hpp"
+#include "mocarc/recording_io.hpp"
+
+namespace mocarc {
+
+// Parses a C3D file's bytes. Coordinates go to rec.xyz (units from POINT:UNITS); everything else the file
+// holds (header block, parameter section, residual/mask words, analog data) goes to rec.attachments verbatim,
+// and events to rec.events. `name` is used in messages.
+Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::string& name,
+                            const ReadOptions& options = {});
+
+// A C3D file: the original's header and parameters when rec came from a C3D (its attachments), else a new
+// Intel float file. Point data from rec.xyz, gaps as residual -1.
+Result<std::vector<std::uint8_t>> format_c3d(const Recording& rec);
+
+}  // namespace mocarc

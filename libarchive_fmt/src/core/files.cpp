@@ -1,0 +1,82 @@
+#include "mocarc/files.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+namespace mocarc {
+
+namespace fs = std::filesystem;
+
+Result<std::vector<std::uint8_t>> read_file_bytes(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return input_error(path + ": no such file");
+  if (fs::is_directory(path, ec)) return input_error(path + ": is a directory, not a file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return input_error(path + ": cannot open for reading: " + std::strerror(errno));
+  in.seekg(0, std::ios::end);
+  const auto size = in.tellg();
+  if (size < 0) return input_error(path + ": cannot determine the file size");
+  in.seekg(0, std::ios::beg);
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size))
+    return input_error(path + ": read error");
+  return bytes;
+}
+
+std::string temporary_path_for(const std::string& final_path) {
+  static std::atomic<unsigned> counter{0};
+  fs::path p(final_path);
+  const std::string name = "." + p.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                           std::to_string(counter++);
+  return (p.parent_path() / name).string();
+}
+
+static bool fsync_path(const std::string& path, bool directory) {
+  const int fd = ::open(path.c_str(), directory ? (O_RDONLY | O_DIRECTORY) : O_RDONLY);
+  if (fd < 0) return false;
+  const bool ok = ::fsync(fd) == 0;
+  ::close(fd);
+  return ok;
+}
+
+Status commit_temporary(const std::string& tmp_path, const std::string& final_path) {
+  if (!fsync_path(tmp_path, false)) {
+    const std::string why = std::strerror(errno);
+    std::remove(tmp_path.c_str());
+    return output_error(final_path + ": cannot flush the temporary file to disk: " + why);
+  }
+  if (std::rename(tmp_path.c_str(), final_path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    std::remove(tmp_path.c_str());
+    return output_error(final_path + ": cannot move the finished file into place: " + why);
+  }
+  std::string dir = fs::path(final_path).parent_path().string();
+  if (dir.empty()) dir = ".";
+  fsync_path(dir, true);  // best effort: some file systems refuse fsync on directories
+  return {};
+}
+
+Status write_file_atomic(const std::string& final_path, std::span<const std::uint8_t> bytes) {
+  const std::string tmp = temporary_path_for(final_path);
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return output_error(final_path + ": cannot create a file in its folder: " + std::strerror(errno));
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    out.flush();
+    if (!out) {
+      out.close();
+      std::remove(tmp.c_str());
+      return output_error(final_path + ": write failed (disk full?)");
+    }
+  }
+  return commit_temporary(tmp, final_path);
+}
+
+}  // namespace mocarc

@@ -1,0 +1,75 @@
+#include "mocarc/recording_io.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+
+#include "mocarc/c3d.hpp"
+#include "mocarc/csv.hpp"
+#include "mocarc/files.hpp"
+#include "mocarc/sha256.hpp"
+#include "mocarc/trc.hpp"
+
+namespace mocarc {
+
+FileFormat format_from_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ext == ".trc") return FileFormat::trc;
+  if (ext == ".csv") return FileFormat::csv;
+  if (ext == ".c3d") return FileFormat::c3d;
+  return FileFormat::unknown;
+}
+
+// C3D: byte 2 is 0x50 after any leading zero bytes (FORMATS.md §1.1).
+static bool looks_like_c3d(const std::vector<std::uint8_t>& b) {
+  std::size_t i = 0;
+  while (i < b.size() && i < 4096 && b[i] == 0) ++i;
+  return i + 1 < b.size() && b[i + 1] == 0x50 && b[i] >= 1;
+}
+
+Result<Recording> read_recording(const std::string& path, const ReadOptions& options) {
+  auto bytes = read_file_bytes(path);
+  if (!bytes) return bytes.error();
+  if (bytes->empty()) return input_error(path + ": the file is empty");
+  FileFormat fmt = format_from_extension(path);
+  if (looks_like_c3d(*bytes) && fmt != FileFormat::trc && fmt != FileFormat::csv) fmt = FileFormat::c3d;
+  Result<Recording> rec = input_error("");
+  const std::string_view text(reinterpret_cast<const char*>(bytes->data()), bytes->size());
+  switch (fmt) {
+    case FileFormat::trc: rec = parse_trc(text, path, options); break;
+    case FileFormat::csv: rec = parse_csv(text, path, options); break;
+    case FileFormat::c3d: rec = parse_c3d(*bytes, path, options); break;
+    case FileFormat::unknown:
+      return input_error(path + ": unknown file type (expected a .trc, .csv or .c3d file)");
+  }
+  if (!rec) return rec;
+  rec->source.file_name = std::filesystem::path(path).filename().string();
+  rec->source.sha256 = sha256_hex(*bytes);
+  rec->source.size_bytes = bytes->size();
+  std::string why;
+  if (!recording_is_consistent(*rec, &why)) return input_error(path + ": " + why);
+  return rec;
+}
+
+Status write_recording(const Recording& rec, const std::string& path) {
+  switch (format_from_extension(path)) {
+    case FileFormat::trc: {
+      const std::string text = format_trc(rec);
+      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+    }
+    case FileFormat::csv: {
+      const std::string text = format_csv(rec);
+      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+    }
+    case FileFormat::c3d: {
+      auto bytes = format_c3d(rec);
+      if (!bytes) return bytes.error();
+      return write_file_atomic(path, *bytes);
+    }
+    case FileFormat::unknown: break;
+  }
+  return usage_error(path + ": unknown output type (use a .trc, .csv or .c3d name)");
+}
+
+}  // namespace mocarc

@@ -1,0 +1,2 @@
+#include <cstdio>
+int main() { std::puts("mocarc " MOCARC_VERSION); return 0; }
