@@ -32,6 +32,7 @@ find_package(zstd CONFIG REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+find_package(nlohmann_json CONFIG REQUIRED)
 
 add_subdirectory(libarchive_fmt)
 add_subdirectory(tools)

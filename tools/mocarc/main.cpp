@@ -1,2 +1,25 @@
-#include <cstdio>
-int main() { std::puts("mocarc " MOCARC_VERSION); return 0; }
+// mocarc: one binary, subcommands (CLI11). Exit codes are documented in README.md.
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+
+#include "cli.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"mocarc: archive optical motion-capture recordings under a guaranteed error bound"};
+  app.set_version_flag("--version", "mocarc " MOCARC_VERSION);
+  app.require_subcommand(1);
+  int rc = 0;
+  mocarc::cli::add_pack(app, rc);
+  mocarc::cli::add_unpack(app, rc);
+  mocarc::cli::add_inspect(app, rc);
+  mocarc::cli::add_verify(app, rc);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // CLI11 returns 0 for --help/--version; every real parse error is a usage error (exit 2).
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  return rc;
+}

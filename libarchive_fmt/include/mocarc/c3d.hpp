@@ -21,4 +21,8 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
 // Intel float file. Point data from rec.xyz, gaps as residual -1.
 Result<std::vector<std::uint8_t>> format_c3d(const Recording& rec);
 
+// The rounding format_c3d adds to coordinates, in rec.units: |POINT:SCALE| / 2 for a source stored as scaled
+// integers (its coordinates are re-quantised), 0 otherwise. The packer takes it off the bound.
+double c3d_write_rounding(const Recording& rec);
+
 }  // namespace mocarc

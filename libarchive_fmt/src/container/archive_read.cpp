@@ -1,0 +1,380 @@
+// Reading the container (spec/FORMAT.md §3, §6). open() is the one place that decides whether a file's
+// structure can be trusted (STYLE.md habit 6); verify and unpack both go through it.
+#include <zstd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "container/h5.hpp"
+#include "container/layout.hpp"
+#include "mocarc/archive.hpp"
+#include "mocarc/format.hpp"
+#include "mocarc/sha256.hpp"
+
+namespace mocarc {
+
+struct ArchiveReader::Impl {
+  std::string path;
+  h5::Handle file;
+  h5::Handle payload;
+  ArchiveSummary summary;
+  const Scheme* scheme = nullptr;
+  std::vector<std::uint64_t> segment_index;
+  std::vector<std::uint8_t> valid;  // [f * n_markers + m]
+
+  Error fail(const std::string& what) const { return input_error(path + ": " + what); }
+  Result<std::vector<std::uint8_t>> read_segment(std::size_t channel, std::size_t block) const;
+};
+
+namespace {
+
+bool parse_version(const std::string& v, int* major, int* minor) {
+  const auto dot = v.find('.');
+  if (dot == std::string::npos || dot == 0 || dot + 1 >= v.size()) return false;
+  try {
+    std::size_t used = 0;
+    *major = std::stoi(v.substr(0, dot), &used);
+    if (used != dot) return false;
+    *minor = std::stoi(v.substr(dot + 1), &used);
+    return used == v.size() - dot - 1 && *major >= 0 && *minor >= 0;
+  } catch (...) {
+    return false;
+  }
+}
+
+Result<std::vector<Event>> read_events(hid_t rec_group) {
+  std::vector<Event> out;
+  if (H5Lexists(rec_group, "events", H5P_DEFAULT) <= 0) return out;
+  struct Row {
+    char* label;
+    char* context;
+    char* source;
+    double time_s;
+  };
+  h5::Handle str(H5Tcopy(H5T_C_S1));
+  H5Tset_size(str.get(), H5T_VARIABLE);
+  H5Tset_cset(str.get(), H5T_CSET_UTF8);
+  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
+  H5Tinsert(t.get(), "label", HOFFSET(Row, label), str.get());
+  H5Tinsert(t.get(), "context", HOFFSET(Row, context), str.get());
+  H5Tinsert(t.get(), "source", HOFFSET(Row, source), str.get());
+  H5Tinsert(t.get(), "time_s", HOFFSET(Row, time_s), H5T_NATIVE_DOUBLE);
+  h5::Handle d(H5Dopen2(rec_group, "events", H5P_DEFAULT));
+  auto dims = h5::dataset_dims(d.get());
+  if (!dims || dims->size() != 1 || (*dims)[0] > 1000000) return input_error("/recording/events has the wrong shape");
+  h5::Handle ft(H5Dget_type(d.get()));
+  if (H5Tget_class(ft.get()) != H5T_COMPOUND) return input_error("/recording/events is not a table");
+  std::vector<Row> rows((*dims)[0]);
+  if (!rows.empty() && H5Dread(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, rows.data()) < 0)
+    return input_error("/recording/events cannot be read: " + h5::error_stack_text());
+  for (auto& r : rows) {
+    out.push_back({r.label ? r.label : "", r.context ? r.context : "", r.time_s, r.source ? r.source : ""});
+    for (char* p : {r.label, r.context, r.source})
+      if (p) H5free_memory(p);
+  }
+  return out;
+}
+
+}  // namespace
+
+Result<std::vector<std::uint8_t>> ArchiveReader::Impl::read_segment(std::size_t channel, std::size_t block) const {
+  const EncodedLayout& L = summary.layout;
+  if (channel >= L.n_channels || block >= L.n_blocks)
+    return verification_error(path + ": segment (" + std::to_string(channel) + ", " + std::to_string(block) + ") does not exist");
+  const std::size_t i = channel * L.n_blocks + block;
+  const std::uint64_t begin = segment_index[i], end = segment_index[i + 1];
+  std::vector<std::uint8_t> bytes(end - begin);
+  if (bytes.empty()) return bytes;
+  h5::Handle fspace(H5Dget_space(payload.get()));
+  const hsize_t start = begin, count = end - begin;
+  H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, &start, nullptr, &count, nullptr);
+  h5::Handle mspace(H5Screate_simple(1, &count, nullptr));
+  if (H5Dread(payload.get(), H5T_NATIVE_UINT8, mspace.get(), fspace.get(), H5P_DEFAULT, bytes.data()) < 0)
+    return verification_error(path + ": coefficient data of marker " + std::to_string(channel / 3) + " (" +
+                              summary.marker_names[channel / 3] + ") cannot be read: " + h5::error_stack_text());
+  return bytes;
+}
+
+ArchiveReader::ArchiveReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+ArchiveReader::ArchiveReader(ArchiveReader&&) noexcept = default;
+ArchiveReader& ArchiveReader::operator=(ArchiveReader&&) noexcept = default;
+ArchiveReader::~ArchiveReader() = default;
+
+const ArchiveSummary& ArchiveReader::summary() const { return impl_->summary; }
+
+Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
+  h5::silence_errors();
+  auto impl = std::make_unique<Impl>();
+  impl->path = path;
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return input_error(path + ": no such file");
+  if (H5Fis_hdf5(path.c_str()) <= 0) return input_error(path + ": not a mocarc archive (not an HDF5 file)");
+  impl->file = h5::Handle(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
+  if (!impl->file.valid()) return input_error(path + ": cannot open the archive: " + h5::error_stack_text());
+  const hid_t f = impl->file.get();
+  ArchiveSummary& S = impl->summary;
+  auto need = [&](auto r, const char* where) -> decltype(r) {
+    if (!r) return input_error(path + ": " + where + ": " + r.error().message);
+    return r;
+  };
+
+  // Root: format identity and version (spec §6: a newer major version is refused).
+  {
+    h5::Handle root(H5Gopen2(f, "/", H5P_DEFAULT));
+    auto name = h5::read_string_attr(root.get(), "format_name");
+    if (!name || *name != format::kFormatName) return impl->fail("not a mocarc archive (format_name is not \"mocarc\")");
+    auto version = need(h5::read_string_attr(root.get(), "format_version"), "root");
+    if (!version) return version.error();
+    int major = 0, minor = 0;
+    if (!parse_version(*version, &major, &minor)) return impl->fail("format_version \"" + *version + "\" is not major.minor");
+    if (major > format::kVersionMajor)
+      return impl->fail("written in mocarc format " + *version + ", newer than this reader understands (" +
+                        std::string(format::kVersion) + "); a newer mocarc is needed");
+    if (major == format::kVersionMajor && minor > format::kVersionMinor)
+      S.warnings.push_back("written in format " + *version + ", a newer minor version: parts this reader does not know were ignored");
+    S.format_version = *version;
+    auto w = h5::read_string_attr(root.get(), "writer");
+    S.writer = w ? *w : "";
+    auto c = h5::read_string_attr(root.get(), "created");
+    S.created_utc = c ? *c : "";
+    auto hv = h5::read_string_attr(root.get(), "hdf5_version");
+    S.hdf5_version = hv ? *hv : "";
+  }
+  // Metadata (all text attributes, in creation order).
+  if (h5::exists(f, format::kMetadataGroup)) {
+    h5::Handle g(H5Gopen2(f, format::kMetadataGroup, H5P_DEFAULT));
+    auto attrs = need(h5::read_all_attrs(g.get()), "/metadata");
+    if (!attrs) return attrs.error();
+    for (auto& [k, v] : *attrs)
+      S.metadata.emplace_back(k, v.kind == h5::AttrValue::Kind::string ? v.s
+                                 : v.kind == h5::AttrValue::Kind::integer ? std::to_string(v.i) : std::to_string(v.d));
+  }
+  // Recording.
+  if (!h5::exists(f, format::kRecordingGroup)) return impl->fail("the /recording group is missing");
+  h5::Handle rec(H5Gopen2(f, format::kRecordingGroup, H5P_DEFAULT));
+  {
+    const hid_t r = rec.get();
+    auto rate = need(h5::read_double_attr(r, "rate_hz"), "/recording");
+    auto units = need(h5::read_string_attr(r, "units"), "/recording");
+    auto first = need(h5::read_int_attr(r, "first_frame"), "/recording");
+    auto nf = need(h5::read_int_attr(r, "n_frames"), "/recording");
+    auto nm = need(h5::read_int_attr(r, "n_markers"), "/recording");
+    for (const Status& st : {Status(rate ? Status() : rate.error()), Status(units ? Status() : units.error()),
+                             Status(first ? Status() : first.error()), Status(nf ? Status() : nf.error()),
+                             Status(nm ? Status() : nm.error())})
+      if (!st) return st.error();
+    if (!(*rate > 0) || !std::isfinite(*rate)) return impl->fail("/recording rate_hz is not a positive number");
+    if (millimetres_per_unit(*units) == 0) return impl->fail("/recording units \"" + *units + "\" are not mm, cm or m");
+    if (*nf < 0 || static_cast<std::uint64_t>(*nf) > format::kMaxFrames) return impl->fail("/recording n_frames is out of range");
+    if (*nm < 0 || static_cast<std::uint64_t>(*nm) > format::kMaxMarkers) return impl->fail("/recording n_markers is out of range");
+    S.rate_hz = *rate;
+    S.units = *units;
+    S.first_frame = *first;
+    S.n_frames = static_cast<std::size_t>(*nf);
+    const std::size_t n_markers = static_cast<std::size_t>(*nm);
+    if (S.n_frames * n_markers > (1ull << 34)) return impl->fail("/recording is implausibly large");
+    auto text = [&](const char* k) { auto v = h5::read_string_attr(r, k); return v ? *v : std::string(); };
+    S.source.file_name = text("source_file_name");
+    S.source.format = text("source_format");
+    S.source.sha256 = text("source_sha256");
+    auto sz = h5::read_int_attr(r, "source_size_bytes");
+    S.source.size_bytes = sz ? static_cast<std::uint64_t>(*sz) : 0;
+    auto names = need(h5::read_string_dataset(r, "marker_names"), "/recording/marker_names");
+    if (!names) return names.error();
+    if (names->size() != n_markers) return impl->fail("/recording/marker_names has " + std::to_string(names->size()) +
+                                                      " names but n_markers is " + std::to_string(n_markers));
+    S.marker_names = std::move(*names);
+    auto gaps = need(h5::read_numeric_dataset<std::uint32_t>(r, "gaps", H5T_NATIVE_UINT32, 3 * (S.n_frames * n_markers + 1)),
+                     "/recording/gaps");
+    if (!gaps) return gaps.error();
+    if (gaps->size() % 3 != 0) return impl->fail("/recording/gaps does not have 3 columns");
+    if (!layout::apply_gap_intervals(*gaps, S.n_frames, n_markers, impl->valid))
+      return impl->fail("/recording/gaps has a row outside the recording");
+    S.n_gap_samples = static_cast<std::uint64_t>(std::count(impl->valid.begin(), impl->valid.end(), 0));
+    if (H5Lexists(r, "properties", H5P_DEFAULT) > 0) {
+      hsize_t cols = 0;
+      auto props = need(h5::read_string_dataset(r, "properties", &cols), "/recording/properties");
+      if (!props) return props.error();
+      if (cols != 2) return impl->fail("/recording/properties does not have 2 columns");
+      for (std::size_t i = 0; i + 1 < props->size(); i += 2) S.properties.emplace_back((*props)[i], (*props)[i + 1]);
+    }
+    auto events = need(read_events(r), "/recording/events");
+    if (!events) return events.error();
+    S.events = std::move(*events);
+    if (H5Lexists(r, "warnings", H5P_DEFAULT) > 0) {
+      auto w = need(h5::read_string_dataset(r, "warnings"), "/recording/warnings");
+      if (!w) return w.error();
+      S.warnings.insert(S.warnings.begin(), w->begin(), w->end());
+    }
+  }
+  if (h5::exists(f, format::kAttachmentsGroup)) {
+    h5::Handle g(H5Gopen2(f, format::kAttachmentsGroup, H5P_DEFAULT));
+    H5G_info_t gi;
+    if (H5Gget_info(g.get(), &gi) < 0 || gi.nlinks > 10000) return impl->fail("/attachments cannot be listed");
+    for (hsize_t i = 0; i < gi.nlinks; ++i) {
+      char name[1024];
+      if (H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0)
+        return impl->fail("/attachments cannot be listed");
+      S.attachment_names.emplace_back(name);
+    }
+  }
+  // Codec.
+  if (!h5::exists(f, format::kCodecGroup)) return impl->fail("the /codec group is missing");
+  {
+    h5::Handle c(H5Gopen2(f, format::kCodecGroup, H5P_DEFAULT));
+    EncodedLayout& L = S.layout;
+    auto scheme = need(h5::read_string_attr(c.get(), "scheme"), "/codec");
+    if (!scheme) return scheme.error();
+    L.scheme = *scheme;
+    impl->scheme = find_scheme(L.scheme);
+    if (!impl->scheme) return impl->fail("coded with scheme \"" + L.scheme + "\", which this reader does not know");
+    std::int64_t v[4];
+    const char* keys[4] = {"n_frames", "n_channels", "block_frames", "n_blocks"};
+    for (int i = 0; i < 4; ++i) {
+      auto x = need(h5::read_int_attr(c.get(), keys[i]), "/codec");
+      if (!x) return x.error();
+      if (*x < 0) return impl->fail(std::string("/codec ") + keys[i] + " is negative");
+      v[i] = *x;
+    }
+    L.n_frames = static_cast<std::size_t>(v[0]);
+    L.n_channels = static_cast<std::size_t>(v[1]);
+    L.block_frames = static_cast<std::size_t>(v[2]);
+    L.n_blocks = static_cast<std::size_t>(v[3]);
+    if (L.n_frames != S.n_frames || L.n_channels != 3 * S.marker_names.size())
+      return impl->fail("/codec does not match /recording (frames or channels differ)");
+    if (L.n_frames > 0 && (L.block_frames == 0 || L.n_blocks != (L.n_frames + L.block_frames - 1) / L.block_frames))
+      return impl->fail("/codec block_frames and n_blocks do not cover n_frames");
+    if (static_cast<std::uint64_t>(L.n_channels) * L.n_blocks > format::kMaxSegments)
+      return impl->fail("/codec has implausibly many segments");
+    auto kind = need(h5::read_string_attr(c.get(), "target_kind"), "/codec");
+    if (!kind) return kind.error();
+    if (!layout::parse_target_kind(*kind, &S.target.kind)) return impl->fail("/codec target_kind \"" + *kind + "\" is unknown");
+    auto tv = need(h5::read_double_attr(c.get(), "target_value"), "/codec");
+    if (!tv) return tv.error();
+    S.target.value = *tv;
+    auto ck = h5::read_int_attr(c.get(), "coefficients_kept");
+    S.coefficients_kept = ck ? static_cast<std::uint64_t>(*ck) : 0;
+    if (!h5::exists(f, format::kCodecParamsGroup)) return impl->fail("the /codec/params group is missing");
+    h5::Handle p(H5Gopen2(f, format::kCodecParamsGroup, H5P_DEFAULT));
+    auto attrs = need(h5::read_all_attrs(p.get()), "/codec/params");
+    if (!attrs) return attrs.error();
+    for (auto& [k, a] : *attrs) {
+      if (a.kind == h5::AttrValue::Kind::string) L.params.emplace_back(k, a.s);
+      else if (a.kind == h5::AttrValue::Kind::integer) L.params.emplace_back(k, a.i);
+      else L.params.emplace_back(k, a.d);
+    }
+    const std::uint64_t n_segments = static_cast<std::uint64_t>(L.n_channels) * L.n_blocks;
+    auto index = need(h5::read_numeric_dataset<std::uint64_t>(c.get(), "segment_index", H5T_NATIVE_UINT64, n_segments + 1),
+                      "/codec/segment_index");
+    if (!index) return index.error();
+    if (index->size() != n_segments + 1) return impl->fail("/codec/segment_index has the wrong length");
+    impl->segment_index = std::move(*index);
+    impl->payload = h5::Handle(H5Dopen2(c.get(), "payload", H5P_DEFAULT));
+    if (!impl->payload.valid()) return impl->fail("/codec/payload is missing");
+    auto pdims = h5::dataset_dims(impl->payload.get());
+    h5::Handle ptype(H5Dget_type(impl->payload.get()));
+    if (!pdims || pdims->size() != 1 || H5Tget_class(ptype.get()) != H5T_INTEGER || H5Tget_size(ptype.get()) != 1)
+      return impl->fail("/codec/payload is not a 1-D byte array");
+    S.payload_bytes = (*pdims)[0];
+    if (impl->segment_index.front() != 0 || impl->segment_index.back() != S.payload_bytes ||
+        !std::is_sorted(impl->segment_index.begin(), impl->segment_index.end()))
+      return impl->fail("/codec/segment_index does not describe /codec/payload");
+    const std::size_t nm = S.marker_names.size();
+    auto maxe = need(h5::read_numeric_dataset<double>(c.get(), "max_abs_error_mm", H5T_NATIVE_DOUBLE, 3 * nm), "/codec");
+    auto rate = need(h5::read_numeric_dataset<double>(c.get(), "error_rate", H5T_NATIVE_DOUBLE, 3 * nm), "/codec");
+    if (!maxe) return maxe.error();
+    if (!rate) return rate.error();
+    if (maxe->size() != 3 * nm || rate->size() != 3 * nm) return impl->fail("/codec error tables have the wrong shape");
+    S.errors.resize(nm);
+    for (std::size_t m = 0; m < nm; ++m)
+      for (int a = 0; a < 3; ++a) {
+        S.errors[m].max_abs_error_mm[a] = (*maxe)[m * 3 + a];
+        S.errors[m].error_rate[a] = (*rate)[m * 3 + a];
+      }
+  }
+  std::error_code fec;
+  S.file_bytes = std::filesystem::file_size(path, fec);
+  return ArchiveReader(std::move(impl));
+}
+
+Result<Recording> ArchiveReader::decode(const DecodeSelection& sel) const {
+  const Impl& I = *impl_;
+  const ArchiveSummary& S = I.summary;
+  const std::size_t nm = S.marker_names.size();
+  const std::size_t f0 = sel.frame_begin, f1 = sel.frame_end.value_or(S.n_frames);
+  if (f0 > f1 || f1 > S.n_frames) return usage_error(I.path + ": frame range is outside the recording");
+  std::vector<std::size_t> markers = sel.markers;
+  if (markers.empty())
+    for (std::size_t m = 0; m < nm; ++m) markers.push_back(m);
+  for (std::size_t m : markers)
+    if (m >= nm) return usage_error(I.path + ": marker index out of range");
+  const bool whole = markers.size() == nm && f0 == 0 && f1 == S.n_frames;
+
+  Recording rec;
+  rec.rate_hz = S.rate_hz;
+  rec.units = S.units;
+  rec.first_frame = S.first_frame + static_cast<std::int64_t>(f0);
+  rec.source = S.source;
+  rec.properties = S.properties;
+  rec.events = S.events;
+  for (std::size_t m : markers) rec.marker_names.push_back(S.marker_names[m]);
+  const std::size_t n = f1 - f0, k = markers.size();
+  rec.n_frames = n;
+  rec.xyz.assign(n * k * 3, std::nan(""));
+  rec.valid.assign(n * k, 0);
+  for (std::size_t f = 0; f < n; ++f)
+    for (std::size_t i = 0; i < k; ++i) rec.valid[f * k + i] = I.valid[(f0 + f) * nm + markers[i]];
+
+  if (n > 0 && k > 0) {
+    DecodeRequest req;
+    for (std::size_t m : markers)
+      for (std::size_t a = 0; a < 3; ++a) req.channels.push_back(m * 3 + a);
+    req.frame_begin = f0;
+    req.frame_end = f1;
+    std::vector<double> out(req.channels.size() * n);
+    SegmentFetcher fetch = [&I](std::size_t c, std::size_t b) { return I.read_segment(c, b); };
+    Status st = I.scheme->decode(S.layout, fetch, req, out);
+    if (!st) {
+      const Error& e = st.error();
+      return Error{e.kind, e.message.rfind(I.path, 0) == 0 ? e.message : I.path + ": " + e.message};
+    }
+    for (std::size_t i = 0; i < k; ++i)
+      for (std::size_t a = 0; a < 3; ++a)
+        for (std::size_t f = 0; f < n; ++f)
+          if (rec.valid[f * k + i]) rec.xyz[(f * k + i) * 3 + a] = out[(i * 3 + a) * n + f];
+  }
+  if (whole) {
+    // Attachments describe the whole source file; a partial decode has no use for them (spec §5).
+    h5::Handle g;
+    if (!S.attachment_names.empty()) g = h5::Handle(H5Gopen2(I.file.get(), format::kAttachmentsGroup, H5P_DEFAULT));
+    for (const auto& name : S.attachment_names) {
+      auto z = h5::read_numeric_dataset<std::uint8_t>(g.get(), name.c_str(), H5T_NATIVE_UINT8, 1ull << 34);
+      if (!z) return verification_error(I.path + ": attachment " + name + ": " + z.error().message);
+      h5::Handle d(H5Dopen2(g.get(), name.c_str(), H5P_DEFAULT));
+      auto raw_size = h5::read_int_attr(d.get(), "raw_size");
+      auto raw_sha = h5::read_string_attr(d.get(), "raw_sha256");
+      auto desc = h5::read_string_attr(d.get(), "description");
+      if (!raw_size || !raw_sha || *raw_size < 0 || static_cast<std::uint64_t>(*raw_size) > (1ull << 34))
+        return verification_error(I.path + ": attachment " + name + " lacks raw_size or raw_sha256");
+      Attachment a;
+      a.name = name;
+      a.description = desc ? *desc : "";
+      a.bytes.resize(static_cast<std::size_t>(*raw_size));
+      const std::size_t got = ZSTD_decompress(a.bytes.data(), a.bytes.size(), z->data(), z->size());
+      if (ZSTD_isError(got) || got != a.bytes.size() || sha256_hex(a.bytes) != *raw_sha)
+        return verification_error(I.path + ": attachment " + name + " is damaged (its SHA-256 does not match)");
+      rec.attachments.push_back(std::move(a));
+    }
+    rec.warnings = S.warnings;
+  }
+  return rec;
+}
+
+Status ArchiveReader::check_integrity() const {
+  auto rec = decode();
+  if (!rec) return Error{ErrorKind::verification, rec.error().message};
+  return {};
+}
+
+}  // namespace mocarc

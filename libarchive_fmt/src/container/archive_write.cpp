@@ -1,0 +1,236 @@
+// Writing the container (spec/FORMAT.md §3). The layout keeps the number of HDF5 objects small: a short
+// recording's archive is dominated by its coefficients, not by HDF5 structure (spec §3.1).
+#include <zstd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+
+#include "container/h5.hpp"
+#include "container/layout.hpp"
+#include "mocarc/archive.hpp"
+#include "mocarc/format.hpp"
+#include "mocarc/sha256.hpp"
+
+namespace mocarc {
+
+namespace {
+
+std::string now_utc_iso8601() {
+  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+h5::Handle group_creation_plist() {
+  // Track attribute creation order so metadata comes back in the order the user gave it.
+  h5::Handle p(H5Pcreate(H5P_GROUP_CREATE));
+  H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED);
+  return p;
+}
+
+Result<h5::Handle> make_group(hid_t file, const char* path) {
+  h5::Handle gcpl = group_creation_plist();
+  h5::Handle g(H5Gcreate2(file, path, H5P_DEFAULT, gcpl.get(), H5P_DEFAULT));
+  if (!g.valid()) return output_error(std::string("cannot create group ") + path + ": " + h5::error_stack_text());
+  return g;
+}
+
+Status write_params(hid_t group, const Params& params) {
+  for (const auto& [key, value] : params) {
+    Status st;
+    if (const auto* i = std::get_if<std::int64_t>(&value)) st = h5::write_int_attr(group, key.c_str(), *i);
+    else if (const auto* d = std::get_if<double>(&value)) st = h5::write_double_attr(group, key.c_str(), *d);
+    else st = h5::write_string_attr(group, key.c_str(), std::get<std::string>(value));
+    if (!st) return st;
+  }
+  return {};
+}
+
+Status write_payload(hid_t codec, const std::vector<std::uint8_t>& payload) {
+  // Always chunked with Fletcher32 (spec §3.6), however small: HDF5 then checks every byte it reads.
+  const hsize_t n = payload.size();
+  h5::Handle space(H5Screate_simple(1, &n, nullptr));
+  h5::Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
+  const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, format::kPayloadChunkBytes));
+  H5Pset_chunk(dcpl.get(), 1, &chunk);
+  H5Pset_fletcher32(dcpl.get());
+  h5::Handle d(H5Dcreate2(codec, "payload", H5T_NATIVE_UINT8, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, payload.data()) < 0))
+    return output_error("cannot write the coefficient payload: " + h5::error_stack_text());
+  return {};
+}
+
+Status write_events(hid_t rec_group, const std::vector<Event>& events) {
+  if (events.empty()) return {};
+  struct Row {
+    const char* label;
+    const char* context;
+    const char* source;
+    double time_s;
+  };
+  h5::Handle str(H5Tcopy(H5T_C_S1));
+  H5Tset_size(str.get(), H5T_VARIABLE);
+  H5Tset_cset(str.get(), H5T_CSET_UTF8);
+  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
+  H5Tinsert(t.get(), "label", HOFFSET(Row, label), str.get());
+  H5Tinsert(t.get(), "context", HOFFSET(Row, context), str.get());
+  H5Tinsert(t.get(), "source", HOFFSET(Row, source), str.get());
+  H5Tinsert(t.get(), "time_s", HOFFSET(Row, time_s), H5T_NATIVE_DOUBLE);
+  std::vector<Row> rows;
+  for (const auto& e : events) rows.push_back({e.label.c_str(), e.context.c_str(), e.source.c_str(), e.time_s});
+  const hsize_t n = rows.size();
+  h5::Handle space(H5Screate_simple(1, &n, nullptr));
+  h5::Handle d(H5Dcreate2(rec_group, "events", t.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  if (!d.valid() || H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, rows.data()) < 0)
+    return output_error("cannot write the events: " + h5::error_stack_text());
+  return {};
+}
+
+Status write_attachments(hid_t file, const std::vector<Attachment>& attachments) {
+  if (attachments.empty()) return {};
+  auto g = make_group(file, format::kAttachmentsGroup);
+  if (!g) return g.error();
+  for (const auto& a : attachments) {
+    if (a.name.empty() || a.name.find('/') != std::string::npos || a.name == "." )
+      return output_error("attachment name '" + a.name + "' cannot be stored");
+    std::vector<std::uint8_t> z(ZSTD_compressBound(a.bytes.size()));
+    const std::size_t zn = ZSTD_compress(z.data(), z.size(), a.bytes.data(), a.bytes.size(), 19);
+    if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on attachment ") + a.name + ": " + ZSTD_getErrorName(zn));
+    z.resize(zn);
+    const std::string path = a.name;
+    MOCARC_TRY(h5::write_numeric_dataset(g->get(), path.c_str(), H5T_NATIVE_UINT8, {z.size()}, z.data(), 1));
+    h5::Handle d(H5Dopen2(g->get(), path.c_str(), H5P_DEFAULT));
+    MOCARC_TRY(h5::write_string_attr(d.get(), "description", a.description));
+    MOCARC_TRY(h5::write_string_attr(d.get(), "encoding", "zstd"));
+    MOCARC_TRY(h5::write_uint_attr(d.get(), "raw_size", a.bytes.size()));
+    MOCARC_TRY(h5::write_string_attr(d.get(), "raw_sha256", sha256_hex(a.bytes)));
+  }
+  return {};
+}
+
+Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info) {
+  const EncodedLayout& L = enc.layout;
+  const double mm_per_unit = millimetres_per_unit(rec.units);
+  // Root: what this file is (spec §3.2).
+  {
+    h5::Handle root(H5Gopen2(file, "/", H5P_DEFAULT));
+    unsigned maj = 0, min = 0, rel = 0;
+    H5get_libversion(&maj, &min, &rel);
+    MOCARC_TRY(h5::write_string_attr(root.get(), "format_name", std::string(format::kFormatName)));
+    MOCARC_TRY(h5::write_string_attr(root.get(), "format_version", std::string(format::kVersion)));
+    MOCARC_TRY(h5::write_string_attr(root.get(), "min_reader_version", std::string(format::kMinReaderVersion)));
+    MOCARC_TRY(h5::write_string_attr(root.get(), "writer", info.writer));
+    MOCARC_TRY(h5::write_string_attr(root.get(), "created", info.created_utc.empty() ? now_utc_iso8601() : info.created_utc));
+    MOCARC_TRY(h5::write_string_attr(root.get(), "hdf5_version",
+                                     std::to_string(maj) + "." + std::to_string(min) + "." + std::to_string(rel)));
+    MOCARC_TRY(h5::write_string_attr(root.get(), "spec",
+                                     "mocarc archive format " + std::string(format::kVersion) + " (" +
+                                         std::string(format::kSpecDate) + "), spec/FORMAT.md"));
+  }
+  // Descriptive metadata, in the order given.
+  {
+    auto g = make_group(file, format::kMetadataGroup);
+    if (!g) return g.error();
+    for (const auto& [k, v] : info.metadata) {
+      if (k.empty() || k.find('/') != std::string::npos) return usage_error("metadata key '" + k + "' is not allowed");
+      MOCARC_TRY(h5::write_string_attr(g->get(), k.c_str(), v));
+    }
+  }
+  // The recording: everything but the coordinates, exactly.
+  {
+    auto g = make_group(file, format::kRecordingGroup);
+    if (!g) return g.error();
+    const hid_t r = g->get();
+    MOCARC_TRY(h5::write_double_attr(r, "rate_hz", rec.rate_hz));
+    MOCARC_TRY(h5::write_string_attr(r, "units", rec.units));
+    MOCARC_TRY(h5::write_int_attr(r, "first_frame", rec.first_frame));
+    MOCARC_TRY(h5::write_uint_attr(r, "n_frames", rec.n_frames));
+    MOCARC_TRY(h5::write_uint_attr(r, "n_markers", rec.n_markers()));
+    MOCARC_TRY(h5::write_string_attr(r, "source_file_name", rec.source.file_name));
+    MOCARC_TRY(h5::write_string_attr(r, "source_format", rec.source.format));
+    MOCARC_TRY(h5::write_string_attr(r, "source_sha256", rec.source.sha256));
+    MOCARC_TRY(h5::write_uint_attr(r, "source_size_bytes", rec.source.size_bytes));
+    MOCARC_TRY(h5::write_string_dataset(r, "marker_names", rec.marker_names));
+    const std::vector<std::uint32_t> gaps = layout::gap_intervals(rec);
+    MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
+    if (!rec.properties.empty()) {
+      std::vector<std::string> flat;
+      for (const auto& [k, v] : rec.properties) {
+        flat.push_back(k);
+        flat.push_back(v);
+      }
+      MOCARC_TRY(h5::write_string_dataset(r, "properties", flat, 2));
+    }
+    MOCARC_TRY(write_events(r, rec.events));
+    if (!rec.warnings.empty()) MOCARC_TRY(h5::write_string_dataset(r, "warnings", rec.warnings));
+  }
+  MOCARC_TRY(write_attachments(file, rec.attachments));
+  // The coded coordinates.
+  {
+    auto g = make_group(file, format::kCodecGroup);
+    if (!g) return g.error();
+    const hid_t c = g->get();
+    MOCARC_TRY(h5::write_string_attr(c, "scheme", L.scheme));
+    MOCARC_TRY(h5::write_uint_attr(c, "n_frames", L.n_frames));
+    MOCARC_TRY(h5::write_uint_attr(c, "n_channels", L.n_channels));
+    MOCARC_TRY(h5::write_uint_attr(c, "block_frames", L.block_frames));
+    MOCARC_TRY(h5::write_uint_attr(c, "n_blocks", L.n_blocks));
+    MOCARC_TRY(h5::write_string_attr(c, "target_kind", layout::target_kind_name(info.target.kind)));
+    MOCARC_TRY(h5::write_double_attr(c, "target_value", info.target.value));
+    MOCARC_TRY(h5::write_uint_attr(c, "coefficients_kept", enc.coefficients_kept));
+    auto p = make_group(file, format::kCodecParamsGroup);
+    if (!p) return p.error();
+    MOCARC_TRY(write_params(p->get(), L.params));
+    std::vector<std::uint64_t> index(enc.segments.size() + 1, 0);
+    std::uint64_t total = 0;
+    for (std::size_t i = 0; i < enc.segments.size(); ++i) {
+      index[i] = total;
+      total += enc.segments[i].size();
+    }
+    index.back() = total;
+    std::vector<std::uint8_t> payload;
+    payload.reserve(total);
+    for (const auto& s : enc.segments) payload.insert(payload.end(), s.begin(), s.end());
+    MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT64, {index.size()}, index.data(), 8));
+    MOCARC_TRY(write_payload(c, payload));
+    std::vector<double> err_mm(enc.max_abs_error.size());
+    for (std::size_t i = 0; i < err_mm.size(); ++i) err_mm[i] = enc.max_abs_error[i] * mm_per_unit;
+    MOCARC_TRY(h5::write_numeric_dataset(c, "max_abs_error_mm", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, err_mm.data(), 8));
+    MOCARC_TRY(h5::write_numeric_dataset(c, "error_rate", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, enc.error_rate.data(), 8));
+  }
+  return {};
+}
+
+}  // namespace
+
+Status write_archive(const std::string& path, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info) {
+  h5::silence_errors();
+  const EncodedLayout& L = enc.layout;
+  if (L.n_channels != rec.n_channels() || L.n_frames != rec.n_frames ||
+      enc.segments.size() != L.n_channels * L.n_blocks || enc.max_abs_error.size() != L.n_channels ||
+      enc.error_rate.size() != L.n_channels)
+    return output_error(path + ": internal error: the encoded set does not match the recording");
+  h5::Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
+  // spec §3.1: object formats of the HDF5 1.8 family, readable by every current HDF5 library.
+  H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
+  Status st;
+  {
+    h5::Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()));
+    if (!file.valid()) return output_error(path + ": cannot create the archive: " + h5::error_stack_text());
+    st = write_all(file.get(), rec, enc, info);
+    if (st && H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0)
+      st = output_error(path + ": cannot flush the archive: " + h5::error_stack_text());
+  }
+  if (!st) {
+    std::remove(path.c_str());
+    return Error{st.error().kind, path + ": " + st.error().message};
+  }
+  return {};
+}
+
+}  // namespace mocarc

@@ -1,0 +1,264 @@
+#include "container/h5.hpp"
+
+#include <cstring>
+#include <mutex>
+
+namespace mocarc::h5 {
+
+void Handle::reset() {
+  if (id_ < 0) return;
+  switch (H5Iget_type(id_)) {
+    case H5I_FILE: H5Fclose(id_); break;
+    case H5I_GROUP: H5Gclose(id_); break;
+    case H5I_DATASET: H5Dclose(id_); break;
+    case H5I_DATASPACE: H5Sclose(id_); break;
+    case H5I_DATATYPE: H5Tclose(id_); break;
+    case H5I_ATTR: H5Aclose(id_); break;
+    case H5I_GENPROP_LST: H5Pclose(id_); break;
+    default: break;
+  }
+  id_ = H5I_INVALID_HID;
+}
+
+void silence_errors() {
+  static std::once_flag once;
+  std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+}
+
+std::string error_stack_text() {
+  std::string text;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned n, const H5E_error2_t* e, void* data) -> herr_t {
+        auto* t = static_cast<std::string*>(data);
+        if (n < 2 && e->desc && *e->desc) {  // the innermost two say what actually failed
+          if (!t->empty()) *t += "; ";
+          *t += e->desc;
+        }
+        return 0;
+      },
+      &text);
+  H5Eclear2(H5E_DEFAULT);
+  return text.empty() ? "HDF5 error" : text;
+}
+
+namespace {
+Handle utf8_string_type() {
+  Handle t(H5Tcopy(H5T_C_S1));
+  H5Tset_size(t.get(), H5T_VARIABLE);
+  H5Tset_cset(t.get(), H5T_CSET_UTF8);
+  return t;
+}
+Status write_attr(hid_t obj, const char* name, hid_t type, const void* value) {
+  Handle space(H5Screate(H5S_SCALAR));
+  if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+  Handle a(H5Acreate2(obj, name, type, space.get(), H5P_DEFAULT, H5P_DEFAULT));
+  if (!a.valid() || H5Awrite(a.get(), type, value) < 0)
+    return output_error(std::string("cannot write attribute ") + name + ": " + error_stack_text());
+  return {};
+}
+}  // namespace
+
+Status write_string_attr(hid_t obj, const char* name, const std::string& value) {
+  Handle t = utf8_string_type();
+  const char* p = value.c_str();
+  return write_attr(obj, name, t.get(), &p);
+}
+Status write_double_attr(hid_t obj, const char* name, double value) {
+  return write_attr(obj, name, H5T_NATIVE_DOUBLE, &value);
+}
+Status write_int_attr(hid_t obj, const char* name, std::int64_t value) {
+  return write_attr(obj, name, H5T_NATIVE_INT64, &value);
+}
+Status write_uint_attr(hid_t obj, const char* name, std::uint64_t value) {
+  return write_attr(obj, name, H5T_NATIVE_UINT64, &value);
+}
+
+Result<Handle> create_group(hid_t parent, const char* name) {
+  Handle g(H5Gcreate2(parent, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  if (!g.valid()) return output_error(std::string("cannot create group ") + name + ": " + error_stack_text());
+  return g;
+}
+
+Status write_string_dataset(hid_t parent, const char* name, const std::vector<std::string>& values, hsize_t cols) {
+  Handle t = utf8_string_type();
+  const hsize_t rows = cols ? values.size() / cols : 0;
+  hsize_t dims[2] = {rows, cols};
+  Handle space(H5Screate_simple(cols == 1 ? 1 : 2, dims, nullptr));
+  std::vector<const char*> ptrs;
+  ptrs.reserve(values.size());
+  for (const auto& v : values) ptrs.push_back(v.c_str());
+  Handle d(H5Dcreate2(parent, name, t.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  if (!d.valid() || (!ptrs.empty() && H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0))
+    return output_error(std::string("cannot write dataset ") + name + ": " + error_stack_text());
+  return {};
+}
+
+Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const std::vector<hsize_t>& dims,
+                             const void* data, std::size_t elem_bytes) {
+  hsize_t n = 1;
+  for (hsize_t x : dims) n *= x;
+  Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr));
+  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
+  // spec §3.4: payload-sized data is chunked with Fletcher32 (HDF5 verifies it on every read); small tables
+  // are compact (stored in the object header, no extra allocation) and covered by the content digest.
+  const std::size_t bytes = static_cast<std::size_t>(n) * elem_bytes;
+  if (bytes > 4096 && n > 0) {
+    std::vector<hsize_t> chunk = dims;
+    hsize_t row_elems = 1;
+    for (std::size_t i = 1; i < dims.size(); ++i) row_elems *= dims[i];
+    const hsize_t rows_per_chunk =
+        std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (1u << 16) / std::max<hsize_t>(1, row_elems * elem_bytes)));
+    chunk[0] = rows_per_chunk;
+    H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data());
+    H5Pset_fletcher32(dcpl.get());
+  } else if (n > 0) {
+    H5Pset_layout(dcpl.get(), H5D_COMPACT);
+  }
+  Handle d(H5Dcreate2(parent, name, type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0))
+    return output_error(std::string("cannot write dataset ") + name + ": " + error_stack_text());
+  return {};
+}
+
+bool exists(hid_t loc, const char* path) {
+  // H5Lexists on "/a/b" needs "/a" to exist; walk the components.
+  std::string p;
+  const std::string full(path);
+  std::size_t pos = 0;
+  while (pos < full.size()) {
+    std::size_t next = full.find('/', pos + 1);
+    if (next == std::string::npos) next = full.size();
+    p = full.substr(0, next);
+    if (p != "/" && H5Lexists(loc, p.c_str(), H5P_DEFAULT) <= 0) return false;
+    pos = next;
+  }
+  return true;
+}
+
+Result<std::string> read_string_attr(hid_t obj, const char* name) {
+  if (H5Aexists(obj, name) <= 0) return input_error(std::string("attribute '") + name + "' is missing");
+  Handle a(H5Aopen(obj, name, H5P_DEFAULT));
+  Handle ft(H5Aget_type(a.get()));
+  Handle space(H5Aget_space(a.get()));
+  if (H5Tget_class(ft.get()) != H5T_STRING || H5Sget_simple_extent_npoints(space.get()) != 1)
+    return input_error(std::string("attribute '") + name + "' is not a text value");
+  if (H5Tis_variable_str(ft.get()) > 0) {
+    Handle mt = utf8_string_type();
+    char* p = nullptr;
+    if (H5Aread(a.get(), mt.get(), &p) < 0) return input_error(std::string("attribute '") + name + "' cannot be read");
+    std::string s = p ? p : "";
+    if (p) H5free_memory(p);
+    return s;
+  }
+  const std::size_t size = H5Tget_size(ft.get());
+  if (size > (1u << 24)) return input_error(std::string("attribute '") + name + "' is implausibly long");
+  std::string s(size, '\0');
+  Handle mt(H5Tcopy(ft.get()));
+  if (size > 0 && H5Aread(a.get(), mt.get(), s.data()) < 0)
+    return input_error(std::string("attribute '") + name + "' cannot be read");
+  s.resize(std::strlen(s.c_str()));
+  return s;
+}
+
+namespace {
+template <class T>
+Result<T> read_scalar_attr(hid_t obj, const char* name, hid_t mem_type, H5T_class_t cls, const char* what) {
+  if (H5Aexists(obj, name) <= 0) return input_error(std::string("attribute '") + name + "' is missing");
+  Handle a(H5Aopen(obj, name, H5P_DEFAULT));
+  Handle ft(H5Aget_type(a.get()));
+  Handle space(H5Aget_space(a.get()));
+  const H5T_class_t c = H5Tget_class(ft.get());
+  const bool numeric_ok = (c == cls) || (cls == H5T_FLOAT && c == H5T_INTEGER);
+  if (!numeric_ok || H5Sget_simple_extent_npoints(space.get()) != 1)
+    return input_error(std::string("attribute '") + name + "' is not " + what);
+  T v{};
+  if (H5Aread(a.get(), mem_type, &v) < 0) return input_error(std::string("attribute '") + name + "' cannot be read");
+  return v;
+}
+}  // namespace
+
+Result<double> read_double_attr(hid_t obj, const char* name) {
+  return read_scalar_attr<double>(obj, name, H5T_NATIVE_DOUBLE, H5T_FLOAT, "a number");
+}
+Result<std::int64_t> read_int_attr(hid_t obj, const char* name) {
+  return read_scalar_attr<std::int64_t>(obj, name, H5T_NATIVE_INT64, H5T_INTEGER, "an integer");
+}
+
+Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj) {
+  H5O_info_t info;
+  if (H5Oget_info2(obj, &info, H5O_INFO_NUM_ATTRS) < 0) return input_error("cannot list attributes");
+  if (info.num_attrs > 100000) return input_error("implausibly many attributes");
+  std::vector<std::pair<std::string, AttrValue>> out;
+  for (hsize_t i = 0; i < info.num_attrs; ++i) {
+    char name[1024];
+    if (H5Aget_name_by_idx(obj, ".", H5_INDEX_CRT_ORDER, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0 &&
+        H5Aget_name_by_idx(obj, ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0)
+      return input_error("cannot read an attribute name");
+    Handle a(H5Aopen(obj, name, H5P_DEFAULT));
+    Handle ft(H5Aget_type(a.get()));
+    AttrValue v;
+    switch (H5Tget_class(ft.get())) {
+      case H5T_STRING: {
+        auto s = read_string_attr(obj, name);
+        if (!s) return s.error();
+        v.kind = AttrValue::Kind::string;
+        v.s = *s;
+        break;
+      }
+      case H5T_INTEGER: {
+        auto x = read_int_attr(obj, name);
+        if (!x) return x.error();
+        v.kind = AttrValue::Kind::integer;
+        v.i = *x;
+        break;
+      }
+      case H5T_FLOAT: {
+        auto x = read_double_attr(obj, name);
+        if (!x) return x.error();
+        v.kind = AttrValue::Kind::real;
+        v.d = *x;
+        break;
+      }
+      default: return input_error(std::string("attribute '") + name + "' has an unsupported type");
+    }
+    out.emplace_back(name, std::move(v));
+  }
+  return out;
+}
+
+Result<std::vector<hsize_t>> dataset_dims(hid_t dset) {
+  Handle space(H5Dget_space(dset));
+  const int rank = H5Sget_simple_extent_ndims(space.get());
+  if (rank < 0 || rank > 4) return input_error("dataset has an unsupported shape");
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+  if (rank > 0) H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
+  return dims;
+}
+
+Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols) {
+  Handle d(H5Dopen2(parent, name, H5P_DEFAULT));
+  if (!d.valid()) return input_error(std::string("dataset ") + name + " is missing");
+  auto dims = dataset_dims(d.get());
+  if (!dims) return dims.error();
+  if (dims->empty() || dims->size() > 2) return input_error(std::string("dataset ") + name + " has the wrong shape");
+  std::uint64_t n = (*dims)[0] * (dims->size() == 2 ? (*dims)[1] : 1);
+  if (n > (1u << 24)) return input_error(std::string("dataset ") + name + " is implausibly large");
+  if (cols) *cols = dims->size() == 2 ? (*dims)[1] : 1;
+  Handle ft(H5Dget_type(d.get()));
+  if (H5Tget_class(ft.get()) != H5T_STRING || H5Tis_variable_str(ft.get()) <= 0)
+    return input_error(std::string("dataset ") + name + " is not a variable-length text array");
+  Handle mt = utf8_string_type();
+  std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
+  if (n > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0)
+    return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
+  std::vector<std::string> out;
+  out.reserve(ptrs.size());
+  for (char* p : ptrs) {
+    out.emplace_back(p ? p : "");
+    if (p) H5free_memory(p);
+  }
+  return out;
+}
+
+}  // namespace mocarc::h5

@@ -1,0 +1,97 @@
+// h5.hpp (private): a small RAII layer over the HDF5 C API, and error-stack folding.
+// Only the container stage includes this (ARCHITECTURE.md).
+#pragma once
+
+#include <hdf5.h>
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "mocarc/error.hpp"
+
+namespace mocarc::h5 {
+
+// Owns one hid_t and closes it with the matching H5*close.
+class Handle {
+ public:
+  Handle() = default;
+  explicit Handle(hid_t id) : id_(id) {}
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, H5I_INVALID_HID)) {}
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      reset();
+      id_ = std::exchange(o.id_, H5I_INVALID_HID);
+    }
+    return *this;
+  }
+  ~Handle() { reset(); }
+  hid_t get() const { return id_; }
+  bool valid() const { return id_ >= 0; }
+  void reset();
+
+ private:
+  hid_t id_ = H5I_INVALID_HID;
+};
+
+// Turns off HDF5's printing of its error stack (once per process); the library never prints.
+void silence_errors();
+// The innermost messages of the current HDF5 error stack, e.g. "data error detected by Fletcher32 checksum".
+std::string error_stack_text();
+
+// ---- writing ----
+Status write_string_attr(hid_t obj, const char* name, const std::string& value);
+Status write_double_attr(hid_t obj, const char* name, double value);
+Status write_int_attr(hid_t obj, const char* name, std::int64_t value);
+Status write_uint_attr(hid_t obj, const char* name, std::uint64_t value);
+Result<Handle> create_group(hid_t parent, const char* name);
+// 1-D vector of UTF-8 strings (variable length).
+Status write_string_dataset(hid_t parent, const char* name, const std::vector<std::string>& values,
+                            hsize_t cols = 1);
+// Numeric dataset with shape dims; `type` a native type. Small ones compact, big ones chunked+fletcher32.
+Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const std::vector<hsize_t>& dims,
+                             const void* data, std::size_t elem_bytes);
+
+// ---- reading ----
+bool exists(hid_t loc, const char* path);
+Result<std::string> read_string_attr(hid_t obj, const char* name);
+Result<double> read_double_attr(hid_t obj, const char* name);
+Result<std::int64_t> read_int_attr(hid_t obj, const char* name);
+// All attributes of an object: name -> value text, doubles and ints kept typed.
+struct AttrValue {
+  enum class Kind { string, integer, real } kind = Kind::string;
+  std::string s;
+  std::int64_t i = 0;
+  double d = 0;
+};
+Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj);
+Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols = nullptr);
+// Dimensions of a dataset (rank <= 2 enforced by callers).
+Result<std::vector<hsize_t>> dataset_dims(hid_t dset);
+// Reads a whole numeric dataset as `mem_type` into out (resized to elements * elem_bytes / sizeof(T)).
+// Rejects datasets with more than max_elems elements before allocating (a lying file cannot exhaust memory).
+template <class T>
+Result<std::vector<T>> read_numeric_dataset(hid_t parent, const char* name, hid_t mem_type, std::uint64_t max_elems) {
+  Handle d(H5Dopen2(parent, name, H5P_DEFAULT));
+  if (!d.valid()) return input_error(std::string("dataset ") + name + " is missing");
+  auto dims = dataset_dims(d.get());
+  if (!dims) return dims.error();
+  std::uint64_t n = 1;
+  for (hsize_t x : *dims) {
+    if (x != 0 && n > max_elems / x) return input_error(std::string("dataset ") + name + " is implausibly large");
+    n *= x;
+  }
+  if (n > max_elems) return input_error(std::string("dataset ") + name + " is implausibly large");
+  Handle ftype(H5Dget_type(d.get()));
+  if (H5Tget_class(ftype.get()) != H5Tget_class(mem_type))
+    return input_error(std::string("dataset ") + name + " has the wrong element type");
+  std::vector<T> out(static_cast<std::size_t>(n));
+  if (n > 0 && H5Dread(d.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
+    return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
+  return out;
+}
+
+}  // namespace mocarc::h5

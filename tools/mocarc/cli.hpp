@@ -1,0 +1,52 @@
+// cli.hpp: shared pieces of the mocarc subcommands: exit codes, output checks, bounds, JSON.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+#include "mocarc/archive.hpp"
+#include "mocarc/error.hpp"
+
+namespace mocarc::cli {
+
+using Json = nlohmann::ordered_json;
+
+// Exit codes (README "Exit codes"): the ErrorKind values.
+inline constexpr int kExitOk = 0;
+int exit_code(const Error& e);
+// Prints "mocarc: <message>" to stderr and returns the exit code for it.
+int fail(const Error& e);
+
+// Refuses an existing output unless force; checks that its folder exists. ErrorKind::output.
+Status check_output_path(const std::string& path, bool force);
+
+// "0.5", "0.5mm", "1cm", "0.001m" -> millimetres. ErrorKind::usage on anything else.
+Result<double> parse_length_mm(const std::string& text);
+
+// Marker indices for a comma-separated list of names (exact match). ErrorKind::usage naming unknown ones.
+Result<std::vector<std::size_t>> parse_marker_list(const std::string& list, const std::vector<std::string>& names);
+
+// The summary of an archive as JSON / as text lines (inspect and pack share them).
+Json summary_json(const ArchiveSummary& s);
+std::string summary_text(const ArchiveSummary& s);
+
+// Error of `decoded` against `original` on every valid sample, per marker and axis, in mm, and the study's rate.
+struct Comparison {
+  bool same_shape = true;       // markers, names and frames agree
+  bool same_gaps = true;
+  std::string mismatch;         // what differs, if anything
+  std::vector<MarkerErrors> per_marker;
+  double max_abs_error_mm = 0;
+  double max_error_rate = 0;
+};
+Comparison compare_recordings(const Recording& original, const Recording& decoded);
+
+void add_pack(CLI::App& app, int& rc);
+void add_unpack(CLI::App& app, int& rc);
+void add_inspect(CLI::App& app, int& rc);
+void add_verify(CLI::App& app, int& rc);
+
+}  // namespace mocarc::cli

@@ -1,0 +1,70 @@
+// mocarc unpack: decode an archive (whole, or some markers over a time range) to TRC, CSV or C3D.
+#include <cmath>
+#include <iostream>
+
+#include "cli.hpp"
+#include "mocarc/recording_io.hpp"
+
+namespace mocarc::cli {
+
+namespace {
+
+struct UnpackArgs {
+  std::string archive, output, markers;
+  double from_s = 0, to_s = 0;
+  bool force = false, json = false;
+};
+
+int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
+  if (format_from_extension(a.output) == FileFormat::unknown)
+    return fail(usage_error(a.output + ": unknown output type (use a .trc, .csv or .c3d name)"));
+  if (Status st = check_output_path(a.output, a.force); !st) return fail(st.error());
+  auto reader = ArchiveReader::open(a.archive);
+  if (!reader) return fail(reader.error());
+  const ArchiveSummary& s = reader->summary();
+  DecodeSelection sel;
+  if (!a.markers.empty()) {
+    auto m = parse_marker_list(a.markers, s.marker_names);
+    if (!m) return fail(m.error());
+    sel.markers = *m;
+  }
+  // --from/--to are seconds from the first stored frame; --to is exclusive.
+  if (sub.count("--from")) {
+    if (!(a.from_s >= 0)) return fail(usage_error("--from must be >= 0 seconds"));
+    sel.frame_begin = std::min<std::size_t>(s.n_frames, static_cast<std::size_t>(std::ceil(a.from_s * s.rate_hz - 1e-9)));
+  }
+  if (sub.count("--to")) {
+    if (!(a.to_s >= 0)) return fail(usage_error("--to must be >= 0 seconds"));
+    sel.frame_end = std::min<std::size_t>(s.n_frames, static_cast<std::size_t>(std::ceil(a.to_s * s.rate_hz - 1e-9)));
+  }
+  if (sel.frame_end && *sel.frame_end <= sel.frame_begin) return fail(usage_error("--to must be after --from"));
+  auto rec = reader->decode(sel);
+  if (!rec) return fail(rec.error());
+  if (Status st = write_recording(*rec, a.output); !st) return fail(st.error());
+  if (a.json) {
+    Json j = {{"archive", a.archive}, {"output", a.output}, {"markers", rec->n_markers()}, {"frames", rec->n_frames},
+              {"first_frame", rec->first_frame}, {"rate_hz", rec->rate_hz}, {"units", rec->units}};
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "unpacked " << a.archive << " -> " << a.output << ": " << rec->n_markers() << " markers x "
+              << rec->n_frames << " frames from frame " << rec->first_frame << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_unpack(CLI::App& app, int& rc) {
+  auto a = std::make_shared<UnpackArgs>();
+  CLI::App* sub = app.add_subcommand("unpack", "Decode an archive to a recording (.trc, .csv, .c3d)");
+  sub->add_option("ARCHIVE", a->archive, "archive to decode")->required();
+  sub->add_option("-o,--output", a->output, "recording to write; its extension picks the format")->required();
+  sub->add_option("--markers", a->markers, "only these markers, comma-separated names");
+  sub->add_option("--from", a->from_s, "start time in seconds from the first frame");
+  sub->add_option("--to", a->to_s, "end time in seconds from the first frame (exclusive)");
+  sub->add_flag("-f,--force", a->force, "overwrite an existing output");
+  sub->add_flag("--json", a->json, "print the result as JSON");
+  sub->callback([a, sub, &rc] { rc = run_unpack(*a, *sub); });
+}
+
+}  // namespace mocarc::cli
