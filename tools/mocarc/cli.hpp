@@ -9,6 +9,7 @@
 
 #include "mocarc/archive.hpp"
 #include "mocarc/error.hpp"
+#include "mocarc/pipeline.hpp"
 
 namespace mocarc::cli {
 
@@ -33,16 +34,6 @@ Result<std::vector<std::size_t>> parse_marker_list(const std::string& list, cons
 Json summary_json(const ArchiveSummary& s);
 std::string summary_text(const ArchiveSummary& s);
 
-// Error of `decoded` against `original` on every valid sample, per marker and axis, in mm, and the study's rate.
-struct Comparison {
-  bool same_shape = true;       // markers, names and frames agree
-  bool same_gaps = true;
-  std::string mismatch;         // what differs, if anything
-  std::vector<MarkerErrors> per_marker;
-  double max_abs_error_mm = 0;
-  double max_error_rate = 0;
-};
-Comparison compare_recordings(const Recording& original, const Recording& decoded);
 
 void add_pack(CLI::App& app, int& rc);
 void add_unpack(CLI::App& app, int& rc);

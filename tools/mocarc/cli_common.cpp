@@ -178,45 +178,4 @@ std::string summary_text(const ArchiveSummary& s) {
   return o.str();
 }
 
-Comparison compare_recordings(const Recording& original, const Recording& decoded) {
-  Comparison c;
-  const std::size_t nm = original.n_markers();
-  if (decoded.n_markers() != nm || decoded.n_frames != original.n_frames || decoded.marker_names != original.marker_names) {
-    c.same_shape = false;
-    c.mismatch = "markers or frame count differ (original " + std::to_string(nm) + " markers x " +
-                 std::to_string(original.n_frames) + " frames, archive " + std::to_string(decoded.n_markers()) +
-                 " x " + std::to_string(decoded.n_frames) + ")";
-    return c;
-  }
-  const double mm = millimetres_per_unit(original.units);
-  c.per_marker.resize(nm);
-  std::vector<std::size_t> counts(nm, 0);
-  for (std::size_t f = 0; f < original.n_frames; ++f)
-    for (std::size_t m = 0; m < nm; ++m) {
-      const bool vo = original.is_valid(f, m), vd = decoded.is_valid(f, m);
-      if (vo != vd) {
-        if (c.same_gaps) c.mismatch = "gaps differ first at frame " + std::to_string(f) + ", marker " + original.marker_names[m];
-        c.same_gaps = false;
-        continue;
-      }
-      if (!vo) continue;
-      ++counts[m];
-      for (int a = 0; a < 3; ++a) {
-        const double x = original.at(f, m, a), d = decoded.at(f, m, a);
-        const double err = std::fabs(d - x);
-        auto& e = c.per_marker[m];
-        e.max_abs_error_mm[a] = std::max(e.max_abs_error_mm[a], std::isfinite(err) ? err * mm : INFINITY);
-        e.error_rate[a] += x != 0 ? err / std::fabs(x) : (err == 0 ? 0 : INFINITY);
-      }
-    }
-  for (std::size_t m = 0; m < nm; ++m)
-    for (int a = 0; a < 3; ++a) {
-      auto& e = c.per_marker[m];
-      if (counts[m]) e.error_rate[a] /= static_cast<double>(counts[m]);
-      c.max_abs_error_mm = std::max(c.max_abs_error_mm, e.max_abs_error_mm[a]);
-      c.max_error_rate = std::max(c.max_error_rate, e.error_rate[a]);
-    }
-  return c;
-}
-
 }  // namespace mocarc::cli

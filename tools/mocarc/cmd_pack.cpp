@@ -1,14 +1,14 @@
-// mocarc pack: read a recording, encode it under the bound, write the archive through a temporary file,
-// re-open that file and check the bound on every valid sample with the decoder unpack uses, then rename.
-#include <chrono>
+// mocarc pack: read a recording, encode it under the bound, write the archive through a temporary file that
+// is re-opened and checked on every valid sample (pipeline.hpp), then renamed into place.
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <thread>
 
+#include <unistd.h>
+
 #include "cli.hpp"
-#include "mocarc/c3d.hpp"
 #include "mocarc/files.hpp"
 #include "mocarc/recording_io.hpp"
 
@@ -17,7 +17,7 @@ namespace mocarc::cli {
 namespace {
 
 struct PackArgs {
-  std::string input, output, scheme, select;
+  std::string input, output, scheme, select = "frequency";
   std::string max_error;
   double max_relative_error = 0;
   std::size_t window = 1024, overlap = 0;
@@ -26,38 +26,41 @@ struct PackArgs {
   unsigned threads = 0;
 };
 
-// The temporary file of a pack in progress, removed if the process is interrupted (SIGINT/SIGTERM).
-std::string g_tmp_path;
-extern "C" void remove_tmp_and_exit(int sig) {
-  if (!g_tmp_path.empty()) ::unlink(g_tmp_path.c_str());
+// The temporary file of a pack in progress, removed if the process is interrupted (SIGINT/SIGTERM/SIGHUP).
+// A kill -9 cannot be caught: then the temporary file stays, under its own name, never under the final one.
+char g_tmp_path[4096] = {0};
+extern "C" void remove_tmp_and_reraise(int sig) {
+  if (g_tmp_path[0]) ::unlink(g_tmp_path);
   std::signal(sig, SIG_DFL);
   std::raise(sig);
 }
 
 int run_pack(const PackArgs& a, const CLI::App& sub) {
-  const auto t0 = std::chrono::steady_clock::now();
   // Arguments first: nothing is read or written before they are all good.
   const bool study_opts = sub.count("--window") || sub.count("--overlap") || sub.count("--select");
-  std::string scheme_name = a.scheme.empty() ? (study_opts ? std::string(kStudyScheme) : scheme_names().front()) : a.scheme;
-  const Scheme* scheme = find_scheme(scheme_name);
-  if (!scheme) {
+  PackSettings s;
+  s.scheme = a.scheme.empty() ? (study_opts ? std::string(kStudyScheme) : scheme_names().front()) : a.scheme;
+  if (!find_scheme(s.scheme)) {
     std::string known;
     for (const auto& n : scheme_names()) known += " " + n;
-    return fail(usage_error("unknown scheme '" + scheme_name + "' (known:" + known + ")"));
+    return fail(usage_error("unknown scheme '" + s.scheme + "' (known:" + known + ")"));
   }
-  UserTarget target;
   if (sub.count("--max-relative-error")) {
     if (!(a.max_relative_error > 0) || !std::isfinite(a.max_relative_error))
       return fail(usage_error("--max-relative-error must be a positive number"));
-    target = {TargetKind::max_error_rate, a.max_relative_error};
+    s.target = {TargetKind::max_error_rate, a.max_relative_error};
   } else {
     auto mm = parse_length_mm(a.max_error.empty() ? "0.5" : a.max_error);
     if (!mm) return fail(mm.error());
-    target = {TargetKind::max_abs_error, *mm};
+    s.target = {TargetKind::max_abs_error, *mm};
   }
   if (a.window < 2) return fail(usage_error("--window must be at least 2"));
   if (a.overlap >= a.window) return fail(usage_error("--overlap must be smaller than --window"));
-  Metadata meta;
+  s.window = a.window;
+  s.overlap = a.overlap;
+  s.select = a.select == "power" ? Selection::power : Selection::frequency;
+  s.threads = a.threads ? a.threads : std::max(1u, std::thread::hardware_concurrency());
+  s.writer = "mocarc " MOCARC_VERSION;
   for (const auto& kv : a.meta) {
     const auto eq = kv.find('=');
     if (eq == std::string::npos || eq == 0) return fail(usage_error("--meta '" + kv + "' is not KEY=VALUE"));
@@ -65,10 +68,10 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
     for (char c : key)
       if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.'))
         return fail(usage_error("--meta key '" + key + "' may use only letters, digits, '_', '-' and '.'"));
-    meta.emplace_back(key, kv.substr(eq + 1));
+    s.metadata.emplace_back(key, kv.substr(eq + 1));
   }
-  if (std::filesystem::path(a.input) == std::filesystem::path(a.output))
-    return fail(usage_error("the output must not be the input"));
+  std::error_code ec;
+  if (std::filesystem::equivalent(a.input, a.output, ec)) return fail(usage_error("the output must not be the input"));
   if (Status st = check_output_path(a.output, a.force); !st) return fail(st.error());
 
   ReadOptions ropt;
@@ -76,92 +79,44 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
   auto rec = read_recording(a.input, ropt);
   if (!rec) return fail(rec.error());
 
-  // The codec works in the recording's units; the user's bound is in mm. A C3D with integer storage is
-  // re-quantised when unpacked to C3D, so that rounding is taken off the bound first.
-  EncodeOptions eo;
-  eo.window = a.window;
-  eo.overlap = a.overlap;
-  eo.select = a.select == "power" ? Selection::power : Selection::frequency;
-  eo.threads = a.threads ? a.threads : std::max(1u, std::thread::hardware_concurrency());
-  const double mm_per_unit = millimetres_per_unit(rec->units);
-  if (target.kind == TargetKind::max_abs_error) {
-    const double bound_units = target.value / mm_per_unit - c3d_write_rounding(*rec);
-    if (!(bound_units > 0))
-      return fail(usage_error(a.input + ": the bound " + std::to_string(target.value) +
-                              " mm is finer than the file's own integer resolution"));
-    eo.target = {TargetKind::max_abs_error, bound_units};
-  } else {
-    eo.target = {TargetKind::max_error_rate, target.value};
-  }
-  const ChannelSet channels = channels_from_recording(*rec);
-  auto encoded = scheme->encode(channels, eo);
-  if (!encoded) return fail(Error{encoded.error().kind, a.input + ": " + encoded.error().message});
-
-  ArchiveWriteInfo info;
-  info.target = target;
-  info.metadata = meta;
-  info.writer = "mocarc " MOCARC_VERSION;
   const std::string tmp = temporary_path_for(a.output);
-  g_tmp_path = tmp;
-  std::signal(SIGINT, remove_tmp_and_exit);
-  std::signal(SIGTERM, remove_tmp_and_exit);
-  auto cleanup = [&](const Error& e) {
-    std::remove(tmp.c_str());
-    g_tmp_path.clear();
-    return fail(e);
-  };
-  if (Status st = write_archive(tmp, *rec, *encoded, info); !st)
-    return cleanup(Error{st.error().kind, a.output + ": " + st.error().message});
-
-  // The promise: decode the file just written, as unpack does, and check every valid sample.
-  auto reader = ArchiveReader::open(tmp);
-  if (!reader) return cleanup(verification_error(a.output + ": the archive just written cannot be read back: " + reader.error().message));
-  auto decoded = reader->decode();
-  if (!decoded) return cleanup(verification_error(a.output + ": the archive just written cannot be decoded: " + decoded.error().message));
-  const Comparison cmp = compare_recordings(*rec, *decoded);
-  if (!cmp.same_shape || !cmp.same_gaps) return cleanup(verification_error(a.output + ": decoded archive differs: " + cmp.mismatch));
-  const double allowed_mm = target.kind == TargetKind::max_abs_error
-                                ? target.value - c3d_write_rounding(*rec) * mm_per_unit : INFINITY;
-  const bool bound_ok = target.kind == TargetKind::max_abs_error ? cmp.max_abs_error_mm <= allowed_mm
-                                                                  : cmp.max_error_rate <= target.value;
-  if (!bound_ok)
-    return cleanup(verification_error(a.output + ": the decoded archive exceeds the bound (max error " +
-                                      std::to_string(cmp.max_abs_error_mm) + " mm, rate " +
-                                      std::to_string(cmp.max_error_rate) + "); nothing written"));
-  ArchiveSummary summary = reader->summary();
-  reader = input_error("");  // close the file before renaming it
-  if (Status st = commit_temporary(tmp, a.output); !st) {
-    g_tmp_path.clear();
-    return fail(st.error());
+  std::snprintf(g_tmp_path, sizeof g_tmp_path, "%s", tmp.c_str());
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, remove_tmp_and_reraise);
+  auto packed = pack_recording(*rec, tmp, s);
+  if (!packed) {
+    g_tmp_path[0] = 0;
+    return fail(Error{packed.error().kind, a.output + ": " + packed.error().message});
   }
-  g_tmp_path.clear();
-  std::error_code ec;
+  Status st = commit_temporary(tmp, a.output);
+  g_tmp_path[0] = 0;
+  if (!st) return fail(st.error());
+  ArchiveSummary& summary = packed->summary;
   summary.file_bytes = std::filesystem::file_size(a.output, ec);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const Comparison& cmp = packed->checked;
 
   Json j = summary_json(summary);
   j["input"] = a.input;
   j["output"] = a.output;
   j["checked"] = {{"max_abs_error_mm", cmp.max_abs_error_mm}, {"max_error_rate", cmp.max_error_rate}, {"gaps_identical", true}};
-  j["seconds"] = seconds;
+  j["encode_seconds"] = packed->encode_seconds;
   if (a.json) {
     std::cout << j.dump(2) << "\n";
-  } else {
-    const Json& z = j["sizes"];
-    std::cout << "packed " << a.input << " -> " << a.output << " in " << seconds << " s\n"
-              << "  " << summary.marker_names.size() << " markers x " << summary.n_frames << " frames at "
-              << summary.rate_hz << " Hz, " << summary.n_gap_samples << " missing samples kept as gaps\n"
-              << "  scheme " << summary.layout.scheme << ", bound "
-              << (target.kind == TargetKind::max_abs_error ? std::to_string(target.value) + " mm"
-                                                           : "error rate " + std::to_string(target.value))
-              << "; checked on every valid sample: max error " << cmp.max_abs_error_mm << " mm, max error rate "
-              << cmp.max_error_rate << "\n"
-              << "  " << summary.file_bytes << " bytes (" << z["bits_per_coordinate"].get<double>()
-              << " bits per coordinate; size ratio " << z["size_ratio"].get<double>() << " of float32 "
-              << summary.float32_bytes() << " bytes)\n"
-              << "  study compression rate " << z["compression_rate"].get<double>() << " (" << summary.coefficients_kept
-              << " coefficients kept)\n";
+    return 0;
   }
+  const Json& z = j["sizes"];
+  std::cout << "packed " << a.input << " -> " << a.output << "\n"
+            << "  " << summary.marker_names.size() << " markers x " << summary.n_frames << " frames at "
+            << summary.rate_hz << " Hz, " << summary.n_gap_samples << " missing samples kept as gaps\n"
+            << "  scheme " << summary.layout.scheme << ", bound "
+            << (s.target.kind == TargetKind::max_abs_error ? std::to_string(s.target.value) + " mm"
+                                                            : "error rate " + std::to_string(s.target.value))
+            << "\n  checked on every valid sample after decoding: max error " << cmp.max_abs_error_mm
+            << " mm, max error rate " << cmp.max_error_rate << "\n"
+            << "  " << summary.file_bytes << " bytes, " << z["bits_per_coordinate"].get<double>()
+            << " bits per coordinate; size ratio " << z["size_ratio"].get<double>() << " of the "
+            << summary.float32_bytes() << " float32 bytes\n"
+            << "  study compression rate " << z["compression_rate"].get<double>() << " (" << summary.coefficients_kept
+            << " coefficients kept)\n";
   return 0;
 }
 

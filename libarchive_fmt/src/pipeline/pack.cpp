@@ -1,0 +1,116 @@
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "mocarc/c3d.hpp"
+#include "mocarc/pipeline.hpp"
+
+namespace mocarc {
+
+bool Comparison::within(const UserTarget& t) const {
+  if (!same_shape || !same_gaps) return false;
+  return t.kind == TargetKind::max_abs_error ? max_abs_error_mm <= t.value : max_error_rate <= t.value;
+}
+
+Comparison compare_recordings(const Recording& original, const Recording& decoded) {
+  Comparison c;
+  const std::size_t nm = original.n_markers();
+  if (decoded.n_markers() != nm || decoded.n_frames != original.n_frames || decoded.marker_names != original.marker_names) {
+    c.same_shape = false;
+    c.mismatch = "markers or frame count differ (original " + std::to_string(nm) + " markers x " +
+                 std::to_string(original.n_frames) + " frames, archive " + std::to_string(decoded.n_markers()) +
+                 " x " + std::to_string(decoded.n_frames) + ")";
+    return c;
+  }
+  const double mm = millimetres_per_unit(original.units);
+  const double mm_decoded = millimetres_per_unit(decoded.units);
+  c.per_marker.resize(nm);
+  std::vector<std::size_t> counts(nm, 0);
+  for (std::size_t f = 0; f < original.n_frames; ++f)
+    for (std::size_t m = 0; m < nm; ++m) {
+      const bool vo = original.is_valid(f, m), vd = decoded.is_valid(f, m);
+      if (vo != vd) {
+        if (c.same_gaps)
+          c.mismatch = "gaps differ first at frame " + std::to_string(f) + ", marker " + original.marker_names[m];
+        c.same_gaps = false;
+        continue;
+      }
+      if (!vo) continue;
+      ++counts[m];
+      for (int a = 0; a < 3; ++a) {
+        // Compare in mm so that an original in metres and an output in mm agree.
+        const double x = original.at(f, m, a) * mm, d = decoded.at(f, m, a) * mm_decoded;
+        const double err = std::fabs(d - x);
+        MarkerErrors& e = c.per_marker[m];
+        e.max_abs_error_mm[a] = std::max(e.max_abs_error_mm[a], std::isfinite(err) ? err : INFINITY);
+        e.error_rate[a] += x != 0 ? err / std::fabs(x) : (err == 0 ? 0 : INFINITY);
+      }
+    }
+  for (std::size_t m = 0; m < nm; ++m)
+    for (int a = 0; a < 3; ++a) {
+      MarkerErrors& e = c.per_marker[m];
+      if (counts[m]) e.error_rate[a] /= static_cast<double>(counts[m]);
+      c.max_abs_error_mm = std::max(c.max_abs_error_mm, e.max_abs_error_mm[a]);
+      c.max_error_rate = std::max(c.max_error_rate, e.error_rate[a]);
+    }
+  return c;
+}
+
+Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_path, const PackSettings& s) {
+  const Scheme* scheme = find_scheme(s.scheme);
+  if (!scheme) return usage_error("unknown scheme '" + s.scheme + "'");
+  const std::string& name = rec.source.file_name;
+  EncodeOptions eo;
+  eo.window = s.window;
+  eo.overlap = s.overlap;
+  eo.select = s.select;
+  eo.threads = std::max(1u, s.threads);
+  // The codec works in the recording's units; the bound is in mm. A C3D with integer storage is
+  // re-quantised when unpacked to C3D, so that rounding is taken off the bound first.
+  const double mm_per_unit = millimetres_per_unit(rec.units);
+  const double write_rounding_mm = c3d_write_rounding(rec) * mm_per_unit;
+  UserTarget check = s.target;
+  if (s.target.kind == TargetKind::max_abs_error) {
+    check.value = s.target.value - write_rounding_mm;
+    if (!(check.value > 0))
+      return usage_error(name + ": a bound of " + std::to_string(s.target.value) +
+                         " mm is finer than the file's own integer resolution (" + std::to_string(2 * write_rounding_mm) + " mm)");
+    eo.target = {TargetKind::max_abs_error, check.value / mm_per_unit};
+  } else {
+    eo.target = {TargetKind::max_error_rate, s.target.value};
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const ChannelSet channels = channels_from_recording(rec);
+  auto encoded = scheme->encode(channels, eo);
+  if (!encoded) return Error{encoded.error().kind, name + ": " + encoded.error().message};
+  const double encode_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  ArchiveWriteInfo info;
+  info.target = s.target;
+  info.metadata = s.metadata;
+  info.writer = s.writer;
+  MOCARC_TRY(write_archive(tmp_path, rec, *encoded, info));
+  auto fail = [&](const std::string& why) -> Error {
+    std::remove(tmp_path.c_str());
+    return verification_error(why);
+  };
+  // The promise (spec §5): decode the file just written, as unpack does, and check every present sample.
+  PackResult out;
+  {
+    auto reader = ArchiveReader::open(tmp_path);
+    if (!reader) return fail("the archive just written cannot be read back: " + reader.error().message);
+    auto decoded = reader->decode();
+    if (!decoded) return fail("the archive just written cannot be decoded: " + decoded.error().message);
+    out.checked = compare_recordings(rec, *decoded);
+    out.summary = reader->summary();
+  }
+  if (!out.checked.same_shape || !out.checked.same_gaps)
+    return fail("the decoded archive differs from the recording: " + out.checked.mismatch);
+  if (!out.checked.within(check))
+    return fail("the decoded archive exceeds the bound (max error " + std::to_string(out.checked.max_abs_error_mm) +
+                " mm, max error rate " + std::to_string(out.checked.max_error_rate) + "); nothing was written");
+  out.encode_seconds = encode_seconds;
+  return out;
+}
+
+}  // namespace mocarc
