@@ -43,7 +43,9 @@ double study_fft_taper(const StudyFftGeometry& g, std::size_t j, std::size_t t);
 
 struct StudyFftTuning {
   std::optional<std::size_t> fixed_k;    // experiments: keep exactly k per window (no target, no guarantee)
-  int zstd_level = 19;
+  // Measured on 123 ch x 72000 frames (N=1024): level 19 took 5.4 s against 2.1 s at level 9 for 0.2% fewer
+  // bytes (the payload is mostly float mantissas), so 9 is the default.
+  int zstd_level = 9;
   std::size_t windows_per_segment = 0;   // 0 = automatic (a segment spans about 4096 frames)
 };
 
