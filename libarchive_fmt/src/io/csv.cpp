@@ -369,6 +369,7 @@ Result<Recording> parse_plain(const std::vector<Line>& lines, std::size_t start,
   rec.marker_names.assign(markers, std::string());
   rec.resize(n_rows, markers);
   std::vector<double> times;
+  int time_decimals = 0;
   std::size_t partial = 0;
   std::int64_t prev = 0;
   bool warned_frames = false;
@@ -401,6 +402,7 @@ Result<Recording> parse_plain(const std::vector<Line>& lines, std::size_t start,
       if (parse_number(f[has_frame ? 1 : 0], t) != NumberKind::value)
         return fail(at_line(line.number) + "time " + quote_field(f[has_frame ? 1 : 0]) + " is not a number");
       times.push_back(t);
+      time_decimals = std::max(time_decimals, decimals_of(f[has_frame ? 1 : 0]));
     }
     if (std::string e = read_samples(f, first_coord, r, rec, options, line.number, partial); !e.empty())
       return fail(e);
@@ -410,9 +412,7 @@ Result<Recording> parse_plain(const std::vector<Line>& lines, std::size_t start,
 
   if (rate) {
     rec.rate_hz = *rate;
-  } else if (has_time && n_rows > 1 && times.back() > times.front()) {
-    double r = static_cast<double>(n_rows - 1) / (times.back() - times.front());
-    if (std::fabs(r - std::round(r)) < 1e-3 * r) r = std::round(r);
+  } else if (const double r = has_time ? rate_from_times(times, time_decimals) : 0.0; r > 0) {
     rec.rate_hz = r;
     rec.warnings.push_back("There is no rate_hz comment; the rate " + number_text(r) +
                            " Hz was derived from the time column.");

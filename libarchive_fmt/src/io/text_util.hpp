@@ -158,6 +158,46 @@ inline std::string_view strip_bom(std::string_view text) {
   return text;
 }
 
+// Digits after the decimal point in a number's text ("0.017" -> 3; exponents are ignored).
+inline int decimals_of(std::string_view s) {
+  const std::size_t dot = s.find('.');
+  if (dot == std::string_view::npos) return 0;
+  std::size_t e = dot + 1;
+  while (e < s.size() && s[e] >= '0' && s[e] <= '9') ++e;
+  return static_cast<int>(e - dot - 1);
+}
+
+// The frame rate of a Time column printed with `decimals` digits (n >= 2 rows, increasing). Whole rates that
+// every printed time is consistent with are preferred (0, 0.017, 0.033 is 60 Hz, not 60.6 Hz); otherwise the
+// mean step. Returns 0 if the column cannot give a rate.
+inline double rate_from_times(const std::vector<double>& t, int decimals) {
+  const std::size_t n = t.size();
+  if (n < 2) return 0.0;
+  const double span = t.back() - t.front();
+  if (!(span > 0) || !std::isfinite(span)) return 0.0;
+  const double steps = static_cast<double>(n - 1);
+  const double estimate = steps / span;
+  const double q = 0.5 * std::pow(10.0, -std::min(decimals, 15)) + 1e-12 * std::fabs(t.back());
+  const double lo = steps / (span + 2 * q);
+  const double hi = span > 2 * q ? steps / (span - 2 * q) : estimate * 2;
+  // First assume the first time is exact (usually 0) so every time is within q of t0 + r/rate; then allow
+  // the first time to be rounded too (2q).
+  for (const double tolerance : {q * 1.0001, 2 * q}) {
+    double best = 0.0, best_distance = INFINITY;
+    const double first = std::ceil(lo), last = std::min(std::floor(hi), first + 1000);
+    for (double c = first; c <= last; c += 1) {
+      if (c <= 0) continue;
+      bool consistent = true;
+      for (std::size_t r = 0; r < n && consistent; ++r)
+        consistent = std::fabs(t[r] - t.front() - static_cast<double>(r) / c) <= tolerance + 1e-12;
+      if (consistent && std::fabs(c - estimate) < best_distance) best = c, best_distance = std::fabs(c - estimate);
+    }
+    if (best > 0) return best;
+  }
+  const double best = estimate;
+  return best;
+}
+
 // "unnamed_<k>" with k the 1-based marker position: the name given to a marker whose label is empty.
 inline std::string generated_name(std::size_t index0) { return "unnamed_" + std::to_string(index0 + 1); }
 

@@ -220,6 +220,7 @@ Result<Recording> parse_trc(std::string_view text, const std::string& name, cons
   std::int64_t prev_frame = 0;
   bool warned_frames = false;
   std::string first_time_text;
+  int time_decimals = 0;
   for (std::size_t r = 0; r < n_rows; ++r) {
     const Line& line = lines[d + r];
     split_fields(line.text, '\t', f);
@@ -228,6 +229,7 @@ Result<Recording> parse_trc(std::string_view text, const std::string& name, cons
       return fail(at_line(line.number) + "frame number " + quote_field(f[0]) + " is not an integer");
     if (parse_number(f[1], times[r]) != NumberKind::value)
       return fail(at_line(line.number) + "time " + quote_field(f[1]) + " is not a number");
+    time_decimals = std::max(time_decimals, decimals_of(f[1]));
     if (r == 0) {
       rec.first_frame = frame;
       first_time_text = std::string(f[1]);
@@ -265,12 +267,9 @@ Result<Recording> parse_trc(std::string_view text, const std::string& name, cons
 
   // Rate: DataRate, else from the Time column.
   if (!have_rate) {
-    const double span = n_rows > 1 ? times.back() - times.front() : 0.0;
-    if (!(span > 0) || !std::isfinite(span))
+    const double rate = rate_from_times(times, time_decimals);
+    if (!(rate > 0))
       return fail(at_line(value_line.number) + "no DataRate in the header, and the Time column cannot give one");
-    double rate = static_cast<double>(n_rows - 1) / span;
-    // Times are usually printed with a few decimals; snap to a whole rate when within 0.1%.
-    if (std::fabs(rate - std::round(rate)) < 1e-3 * rate) rate = std::round(rate);
     rec.rate_hz = rate;
     rec.warnings.push_back("The header has no DataRate; the rate " + number_text(rate) +
                            " Hz was derived from the Time column.");
