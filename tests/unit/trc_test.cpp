@@ -376,4 +376,29 @@ TEST(TrcShared, GaitHasUnlabelledMarkersBeyondTheHeaderCount) {
   EXPECT_EQ(beyond, 2u);
 }
 
+TEST(TrcRobustness, TruncationsAndByteFlipsNeverCrash) {
+  // Every prefix, and every position overwritten with a few nasty bytes: an error value or a consistent recording.
+  const std::string good = format_trc(test::synthetic_recording(6, 3));
+  std::size_t accepted = 0;
+  auto check = [&](const std::string& t) {
+    auto r = parse_trc(t, "f");
+    if (!r.ok()) {
+      EXPECT_EQ(r.error().kind, ErrorKind::input);
+      EXPECT_EQ(r.error().message.rfind("f: ", 0), 0u);
+      return;
+    }
+    ++accepted;
+    std::string why;
+    EXPECT_TRUE(recording_is_consistent(*r, &why)) << why;
+  };
+  for (std::size_t n = 0; n <= good.size(); ++n) check(good.substr(0, n));
+  for (std::size_t i = 0; i < good.size(); ++i)
+    for (char c : {'\t', '\n', ',', 'x', '-', '"', '\0'}) {
+      std::string t = good;
+      t[i] = c;
+      check(t);
+    }
+  EXPECT_GT(accepted, 0u);
+}
+
 }  // namespace mocarc

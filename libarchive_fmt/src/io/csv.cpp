@@ -465,6 +465,7 @@ Result<Recording> parse_csv(std::string_view text, const std::string& name, cons
   const std::vector<Line> lines = split_lines(text);
   std::size_t i = 0;
   while (i < lines.size() && csv_blank(lines[i].text)) ++i;
+  if (i == lines.size()) return input_error(name + ": the file holds only blank lines and commas");
   const std::string_view l = trim(lines[i].text);
   const std::string_view first = trim(l.substr(0, l.find(',')));
   if (iequals(first, "Trajectories") || iequals(first, "Devices")) return parse_nexus(lines, i, name, options);
