@@ -21,4 +21,9 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
 // Intel float file. Point data from rec.xyz, gaps as residual -1.
 Result<std::vector<std::uint8_t>> format_c3d(const Recording& rec);
 
+// The extra error format_c3d adds to rec's coordinates, in rec.units: |POINT:SCALE|/2 when it rebuilds an
+// integer-storage C3D (coordinates are re-quantised to int16 x scale), 0 otherwise (float storage or a fresh
+// float file). The packer tightens its error bound by this much so that unpack -> C3D still meets the bound.
+double c3d_write_rounding(const Recording& rec);
+
 }  // namespace mocarc
