@@ -399,6 +399,24 @@ TEST(C3d, TruncationsAndFlipsNeverCrash) {
   std::cout << "[ info ] damaged inputs: " << ok << " read, " << rejected << " rejected\n";
 }
 
+// The bundled sample (samples/Eb015pi.c3d, no ../shared needed) reads and rebuilds byte-identically.
+TEST(C3d, BundledSampleRoundTrips) {
+  const std::string path = std::string(MOCARC_SOURCE_DIR) + "/samples/Eb015pi.c3d";
+  const auto bytes = load(path);
+  ASSERT_EQ(bytes.size(), 156672u);
+  auto r = parse_c3d(bytes, path);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->n_markers(), 26u);
+  EXPECT_EQ(r->n_frames, 450u);
+  EXPECT_EQ(gap_count(*r), 226u);
+  EXPECT_TRUE(r->warnings.empty());
+  ASSERT_EQ(r->events.size(), 3u);
+  EXPECT_EQ(r->events[0].source, "header");
+  auto out = format_c3d(*r);
+  ASSERT_TRUE(out.ok());
+  EXPECT_TRUE(*out == bytes);
+}
+
 TEST(C3d, RejectsNonC3d) {
   std::vector<std::uint8_t> junk(2048, 0x41);
   auto r = parse_c3d(junk, "junk.c3d");
