@@ -125,9 +125,10 @@ TEST_F(Cli, PackUnpackKeepsGapsNamesAndBound) {
   EXPECT_EQ(a->valid, b->valid);
   EXPECT_EQ(a->rate_hz, b->rate_hz);
   EXPECT_EQ(a->first_frame, b->first_frame);
-  for (std::size_t i = 0; i < a->valid.size(); ++i)
-    if (a->valid[i])
-      for (int k = 0; k < 3; ++k) EXPECT_LE(std::fabs(a->xyz[i * 3 + k] - b->xyz[i * 3 + k]), 0.05);
+  for (std::size_t i = 0; i < a->valid.size(); ++i) {
+    if (!a->valid[i]) continue;
+    for (int k = 0; k < 3; ++k) EXPECT_LE(std::fabs(a->xyz[i * 3 + k] - b->xyz[i * 3 + k]), 0.05);
+  }
 }
 
 TEST_F(Cli, InspectJsonShowsMetadataAndScheme) {
@@ -149,9 +150,34 @@ TEST_F(Cli, InspectJsonShowsMetadataAndScheme) {
   EXPECT_TRUE(j["scheme"].contains("params"));
 }
 
+// A longer synthetic TRC: 3 markers x 400 frames of smooth motion with a gap.
+std::string long_trc(const test::TempDir& dir) {
+  std::ostringstream o;
+  o << "PathFileType\t4\t(X/Y/Z)\tlong.trc\n"
+    << "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n"
+    << "100\t100\t400\t3\tmm\t100\t1\t400\nFrame#\tTime\tP\t\t\tQ\t\t\tR\t\t\t\n"
+    << "\t\tX1\tY1\tZ1\tX2\tY2\tZ2\tX3\tY3\tZ3\n\n";
+  o.precision(17);
+  for (int f = 0; f < 400; ++f) {
+    o << f + 1 << "\t" << f / 100.0;
+    for (int m = 0; m < 3; ++m) {
+      if (m == 1 && f >= 100 && f < 130) {
+        o << "\t\t\t";
+        continue;
+      }
+      const double t = f / 100.0;
+      o << "\t" << 500 + 100 * std::sin(t * (1 + m)) << "\t" << 900 + 40 * std::cos(2 * t + m) << "\t" << 300 + 10 * t * t;
+    }
+    o << "\n";
+  }
+  const std::string p = dir.file("long.trc");
+  test::write_text(p, o.str());
+  return p;
+}
+
 TEST_F(Cli, StudySchemeOptionsAreStored) {
   const std::string out = dir.file("a.mocarc");
-  auto r = run_mocarc("pack " + q(trc()) + " -o " + q(out) + " --window 128 --overlap 32 --select power");
+  auto r = run_mocarc("pack " + q(long_trc(dir)) + " -o " + q(out) + " --window 128 --overlap 32 --select power");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = run_mocarc("inspect --json " + q(out));
   auto j = nlohmann::json::parse(r.out);
@@ -170,7 +196,10 @@ void flip_payload_byte(const std::string& path) {
   unsigned mask = 0;
   haddr_t addr = 0;
   hsize_t size = 0;
-  ASSERT_GE(H5Dget_chunk_info(d, H5S_ALL, 0, offset, &mask, &addr, &size), 0);
+  hid_t space = H5Dget_space(d);
+  ASSERT_GE(H5Dget_chunk_info(d, space, 0, offset, &mask, &addr, &size), 0);
+  ASSERT_GT(size, 8u);
+  H5Sclose(space);
   H5Dclose(d);
   H5Fclose(f);
   std::fstream io(path, std::ios::in | std::ios::out | std::ios::binary);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 
 #include "container/h5.hpp"
@@ -46,33 +47,41 @@ bool parse_version(const std::string& v, int* major, int* minor) {
 Result<std::vector<Event>> read_events(hid_t rec_group) {
   std::vector<Event> out;
   if (H5Lexists(rec_group, "events", H5P_DEFAULT) <= 0) return out;
-  struct Row {
-    char* label;
-    char* context;
-    char* source;
-    double time_s;
-  };
-  h5::Handle str(H5Tcopy(H5T_C_S1));
-  H5Tset_size(str.get(), H5T_VARIABLE);
-  H5Tset_cset(str.get(), H5T_CSET_UTF8);
-  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
-  H5Tinsert(t.get(), "label", HOFFSET(Row, label), str.get());
-  H5Tinsert(t.get(), "context", HOFFSET(Row, context), str.get());
-  H5Tinsert(t.get(), "source", HOFFSET(Row, source), str.get());
-  H5Tinsert(t.get(), "time_s", HOFFSET(Row, time_s), H5T_NATIVE_DOUBLE);
   h5::Handle d(H5Dopen2(rec_group, "events", H5P_DEFAULT));
   auto dims = h5::dataset_dims(d.get());
   if (!dims || dims->size() != 1 || (*dims)[0] > 1000000) return input_error("/recording/events has the wrong shape");
   h5::Handle ft(H5Dget_type(d.get()));
   if (H5Tget_class(ft.get()) != H5T_COMPOUND) return input_error("/recording/events is not a table");
-  std::vector<Row> rows((*dims)[0]);
-  if (!rows.empty() && H5Dread(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, rows.data()) < 0)
+  // Read each member on its own, so that any string width (or a variable-length writer) works.
+  const std::size_t n = (*dims)[0];
+  auto read_text = [&](const char* member, std::vector<std::string>& col) -> Status {
+    const int idx = H5Tget_member_index(ft.get(), member);
+    if (idx < 0) return input_error(std::string("/recording/events lacks the column ") + member);
+    h5::Handle mt(H5Tget_member_type(ft.get(), static_cast<unsigned>(idx)));
+    if (H5Tget_class(mt.get()) != H5T_STRING || H5Tis_variable_str(mt.get()) > 0)
+      return input_error(std::string("/recording/events column ") + member + " is not fixed-length text");
+    const std::size_t w = H5Tget_size(mt.get());
+    if (w == 0 || w > 65536) return input_error(std::string("/recording/events column ") + member + " is implausibly wide");
+    h5::Handle st = h5::fixed_utf8_type(w - 1);
+    h5::Handle ct(H5Tcreate(H5T_COMPOUND, w));
+    H5Tinsert(ct.get(), member, 0, st.get());
+    std::vector<char> buf(n * w + 1, '\0');
+    if (n && H5Dread(d.get(), ct.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0)
+      return input_error("/recording/events cannot be read: " + h5::error_stack_text());
+    for (std::size_t i = 0; i < n; ++i) col.emplace_back(buf.data() + i * w, strnlen(buf.data() + i * w, w));
+    return {};
+  };
+  std::vector<std::string> label, context, source;
+  MOCARC_TRY(read_text("label", label));
+  MOCARC_TRY(read_text("context", context));
+  MOCARC_TRY(read_text("source", source));
+  std::vector<double> times(n);
+  h5::Handle ct(H5Tcreate(H5T_COMPOUND, sizeof(double)));
+  H5Tinsert(ct.get(), "time_s", 0, H5T_NATIVE_DOUBLE);
+  if (H5Tget_member_index(ft.get(), "time_s") < 0) return input_error("/recording/events lacks the column time_s");
+  if (n && H5Dread(d.get(), ct.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, times.data()) < 0)
     return input_error("/recording/events cannot be read: " + h5::error_stack_text());
-  for (auto& r : rows) {
-    out.push_back({r.label ? r.label : "", r.context ? r.context : "", r.time_s, r.source ? r.source : ""});
-    for (char* p : {r.label, r.context, r.source})
-      if (p) H5free_memory(p);
-  }
+  for (std::size_t i = 0; i < n; ++i) out.push_back({label[i], context[i], times[i], source[i]});
   return out;
 }
 

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 
@@ -28,8 +29,11 @@ std::string now_utc_iso8601() {
 
 h5::Handle group_creation_plist() {
   // Track attribute creation order so metadata comes back in the order the user gave it.
-  h5::Handle p(H5Pcreate(H5P_GROUP_CREATE));
-  H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED);
+  // Tracked but not indexed, and compact up to 256 attributes: they stay in the object header instead of
+  // a dense-storage B-tree and heap (about 4 KiB saved per group).
+  h5::Handle p = h5::object_create_plist(H5P_GROUP_CREATE);
+  H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED);
+  H5Pset_attr_phase_change(p.get(), 256, 200);
   return p;
 }
 
@@ -55,7 +59,7 @@ Status write_payload(hid_t codec, const std::vector<std::uint8_t>& payload) {
   // Always chunked with Fletcher32 (spec §3.6), however small: HDF5 then checks every byte it reads.
   const hsize_t n = payload.size();
   h5::Handle space(H5Screate_simple(1, &n, nullptr));
-  h5::Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
+  h5::Handle dcpl = h5::object_create_plist(H5P_DATASET_CREATE);
   const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, format::kPayloadChunkBytes));
   H5Pset_chunk(dcpl.get(), 1, &chunk);
   H5Pset_fletcher32(dcpl.get());
@@ -67,26 +71,34 @@ Status write_payload(hid_t codec, const std::vector<std::uint8_t>& payload) {
 
 Status write_events(hid_t rec_group, const std::vector<Event>& events) {
   if (events.empty()) return {};
-  struct Row {
-    const char* label;
-    const char* context;
-    const char* source;
-    double time_s;
-  };
-  h5::Handle str(H5Tcopy(H5T_C_S1));
-  H5Tset_size(str.get(), H5T_VARIABLE);
-  H5Tset_cset(str.get(), H5T_CSET_UTF8);
-  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
-  H5Tinsert(t.get(), "label", HOFFSET(Row, label), str.get());
-  H5Tinsert(t.get(), "context", HOFFSET(Row, context), str.get());
-  H5Tinsert(t.get(), "source", HOFFSET(Row, source), str.get());
-  H5Tinsert(t.get(), "time_s", HOFFSET(Row, time_s), H5T_NATIVE_DOUBLE);
-  std::vector<Row> rows;
-  for (const auto& e : events) rows.push_back({e.label.c_str(), e.context.c_str(), e.source.c_str(), e.time_s});
-  const hsize_t n = rows.size();
+  // Compound rows of fixed-length UTF-8 strings (spec §3.3), each as wide as its longest value.
+  std::size_t wl = 0, wc = 0, ws = 0;
+  for (const auto& e : events) {
+    wl = std::max(wl, e.label.size());
+    wc = std::max(wc, e.context.size());
+    ws = std::max(ws, e.source.size());
+  }
+  const std::size_t ol = 0, oc = ol + wl + 1, os = oc + wc + 1, ot = os + ws + 1, row = ot + sizeof(double);
+  h5::Handle tl = h5::fixed_utf8_type(wl), tc = h5::fixed_utf8_type(wc), ts = h5::fixed_utf8_type(ws);
+  h5::Handle t(H5Tcreate(H5T_COMPOUND, row));
+  H5Tinsert(t.get(), "label", ol, tl.get());
+  H5Tinsert(t.get(), "context", oc, tc.get());
+  H5Tinsert(t.get(), "source", os, ts.get());
+  H5Tinsert(t.get(), "time_s", ot, H5T_NATIVE_DOUBLE);
+  std::vector<char> buf(row * events.size(), '\0');
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    char* r = buf.data() + i * row;
+    std::memcpy(r + ol, events[i].label.data(), events[i].label.size());
+    std::memcpy(r + oc, events[i].context.data(), events[i].context.size());
+    std::memcpy(r + os, events[i].source.data(), events[i].source.size());
+    std::memcpy(r + ot, &events[i].time_s, sizeof(double));
+  }
+  const hsize_t n = events.size();
   h5::Handle space(H5Screate_simple(1, &n, nullptr));
-  h5::Handle d(H5Dcreate2(rec_group, "events", t.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
-  if (!d.valid() || H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, rows.data()) < 0)
+  h5::Handle dcpl = h5::object_create_plist(H5P_DATASET_CREATE);
+  if (buf.size() < 32768) H5Pset_layout(dcpl.get(), H5D_COMPACT);
+  h5::Handle d(H5Dcreate2(rec_group, "events", t.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!d.valid() || H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0)
     return output_error("cannot write the events: " + h5::error_stack_text());
   return {};
 }
@@ -218,9 +230,18 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
   h5::Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
   // spec §3.1: object formats of the HDF5 1.8 family, readable by every current HDF5 library.
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
+  // Small allocation blocks: HDF5's default 2 KiB aggregators leave up to 4 KiB unused at the end of a
+  // small file (measured: 8197 -> see spec §3.1 note).
+  H5Pset_meta_block_size(fapl.get(), 256);
+  H5Pset_small_data_block_size(fapl.get(), 256);
   Status st;
   {
-    h5::Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()));
+    h5::Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
+    H5Pset_attr_phase_change(fcpl.get(), 256, 200);  // root attributes stay in its object header
+    // Chunk-index B-tree nodes of 2k entries: the default k = 32 costs 2 KiB per chunked dataset, which would
+    // dominate a short recording's archive (spec §3.1).
+    H5Pset_istore_k(fcpl.get(), 4);
+    h5::Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()));
     if (!file.valid()) return output_error(path + ": cannot create the archive: " + h5::error_stack_text());
     st = write_all(file.get(), rec, enc, info);
     if (st && H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0)

@@ -43,6 +43,7 @@ std::string error_stack_text() {
 }
 
 namespace {
+// Variable-length UTF-8, used only as a memory type when reading variable-length strings written by others.
 Handle utf8_string_type() {
   Handle t(H5Tcopy(H5T_C_S1));
   H5Tset_size(t.get(), H5T_VARIABLE);
@@ -59,10 +60,27 @@ Status write_attr(hid_t obj, const char* name, hid_t type, const void* value) {
 }
 }  // namespace
 
+// spec §1: text is stored as fixed-length, null-terminated UTF-8 strings (size = bytes + 1). Fixed-length
+// strings live inside their object; variable-length ones would each need a 4 KiB global-heap collection.
+Handle fixed_utf8_type(std::size_t bytes) {
+  Handle t(H5Tcopy(H5T_C_S1));
+  H5Tset_size(t.get(), bytes + 1);
+  H5Tset_strpad(t.get(), H5T_STR_NULLTERM);
+  H5Tset_cset(t.get(), H5T_CSET_UTF8);
+  return t;
+}
+
+Handle object_create_plist(hid_t cls) {
+  Handle p(H5Pcreate(cls));
+  // No access/modification times: identical inputs give identical files (apart from /created), and
+  // each object header is 32 bytes smaller.
+  H5Pset_obj_track_times(p.get(), false);
+  return p;
+}
+
 Status write_string_attr(hid_t obj, const char* name, const std::string& value) {
-  Handle t = utf8_string_type();
-  const char* p = value.c_str();
-  return write_attr(obj, name, t.get(), &p);
+  Handle t = fixed_utf8_type(value.size());
+  return write_attr(obj, name, t.get(), value.c_str());
 }
 Status write_double_attr(hid_t obj, const char* name, double value) {
   return write_attr(obj, name, H5T_NATIVE_DOUBLE, &value);
@@ -75,21 +93,25 @@ Status write_uint_attr(hid_t obj, const char* name, std::uint64_t value) {
 }
 
 Result<Handle> create_group(hid_t parent, const char* name) {
-  Handle g(H5Gcreate2(parent, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle gcpl = object_create_plist(H5P_GROUP_CREATE);
+  Handle g(H5Gcreate2(parent, name, H5P_DEFAULT, gcpl.get(), H5P_DEFAULT));
   if (!g.valid()) return output_error(std::string("cannot create group ") + name + ": " + error_stack_text());
   return g;
 }
 
 Status write_string_dataset(hid_t parent, const char* name, const std::vector<std::string>& values, hsize_t cols) {
-  Handle t = utf8_string_type();
+  std::size_t width = 0;
+  for (const auto& v : values) width = std::max(width, v.size());
+  Handle t = fixed_utf8_type(width);
   const hsize_t rows = cols ? values.size() / cols : 0;
   hsize_t dims[2] = {rows, cols};
   Handle space(H5Screate_simple(cols == 1 ? 1 : 2, dims, nullptr));
-  std::vector<const char*> ptrs;
-  ptrs.reserve(values.size());
-  for (const auto& v : values) ptrs.push_back(v.c_str());
-  Handle d(H5Dcreate2(parent, name, t.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
-  if (!d.valid() || (!ptrs.empty() && H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0))
+  std::vector<char> buf(values.size() * (width + 1), '\0');
+  for (std::size_t i = 0; i < values.size(); ++i) std::memcpy(buf.data() + i * (width + 1), values[i].data(), values[i].size());
+  Handle dcpl = object_create_plist(H5P_DATASET_CREATE);
+  if (!buf.empty() && buf.size() < 32768) H5Pset_layout(dcpl.get(), H5D_COMPACT);
+  Handle d(H5Dcreate2(parent, name, t.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!d.valid() || (!buf.empty() && H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0))
     return output_error(std::string("cannot write dataset ") + name + ": " + error_stack_text());
   return {};
 }
@@ -99,7 +121,7 @@ Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const s
   hsize_t n = 1;
   for (hsize_t x : dims) n *= x;
   Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr));
-  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE));
+  Handle dcpl = object_create_plist(H5P_DATASET_CREATE);
   // spec §3.4: payload-sized data is chunked with Fletcher32 (HDF5 verifies it on every read); small tables
   // are compact (stored in the object header, no extra allocation) and covered by the content digest.
   const std::size_t bytes = static_cast<std::size_t>(n) * elem_bytes;
@@ -145,6 +167,7 @@ Result<std::string> read_string_attr(hid_t obj, const char* name) {
     return input_error(std::string("attribute '") + name + "' is not a text value");
   if (H5Tis_variable_str(ft.get()) > 0) {
     Handle mt = utf8_string_type();
+    H5Tset_cset(mt.get(), H5Tget_cset(ft.get()));  // HDF5 does not convert between ASCII and UTF-8
     char* p = nullptr;
     if (H5Aread(a.get(), mt.get(), &p) < 0) return input_error(std::string("attribute '") + name + "' cannot be read");
     std::string s = p ? p : "";
@@ -246,17 +269,30 @@ Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* n
   if (n > (1u << 24)) return input_error(std::string("dataset ") + name + " is implausibly large");
   if (cols) *cols = dims->size() == 2 ? (*dims)[1] : 1;
   Handle ft(H5Dget_type(d.get()));
-  if (H5Tget_class(ft.get()) != H5T_STRING || H5Tis_variable_str(ft.get()) <= 0)
-    return input_error(std::string("dataset ") + name + " is not a variable-length text array");
-  Handle mt = utf8_string_type();
-  std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
-  if (n > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0)
-    return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
+  if (H5Tget_class(ft.get()) != H5T_STRING) return input_error(std::string("dataset ") + name + " is not a text array");
   std::vector<std::string> out;
-  out.reserve(ptrs.size());
-  for (char* p : ptrs) {
-    out.emplace_back(p ? p : "");
-    if (p) H5free_memory(p);
+  out.reserve(static_cast<std::size_t>(n));
+  if (H5Tis_variable_str(ft.get()) > 0) {
+    Handle mt = utf8_string_type();
+    H5Tset_cset(mt.get(), H5Tget_cset(ft.get()));
+    std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
+    if (n > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0)
+      return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
+    for (char* p : ptrs) {
+      out.emplace_back(p ? p : "");
+      if (p) H5free_memory(p);
+    }
+    return out;
+  }
+  const std::size_t width = H5Tget_size(ft.get());
+  if (width == 0 || width > (1u << 20) || n * width > (1ull << 30))
+    return input_error(std::string("dataset ") + name + " is implausibly large");
+  std::vector<char> buf(static_cast<std::size_t>(n) * width + 1, '\0');
+  if (n > 0 && H5Dread(d.get(), ft.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0)
+    return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
+  for (std::size_t i = 0; i < n; ++i) {
+    const char* p = buf.data() + i * width;
+    out.emplace_back(p, strnlen(p, width));
   }
   return out;
 }

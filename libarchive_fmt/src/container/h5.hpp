@@ -43,6 +43,9 @@ void silence_errors();
 std::string error_stack_text();
 
 // ---- writing ----
+Handle fixed_utf8_type(std::size_t bytes);
+// A creation property list (dataset or group) that does not record object times.
+Handle object_create_plist(hid_t cls);
 Status write_string_attr(hid_t obj, const char* name, const std::string& value);
 Status write_double_attr(hid_t obj, const char* name, double value);
 Status write_int_attr(hid_t obj, const char* name, std::int64_t value);
