@@ -28,6 +28,7 @@ endif()
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 find_package(zstd CONFIG REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(CLI11 CONFIG REQUIRED)
