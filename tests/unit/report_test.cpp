@@ -317,6 +317,21 @@ TEST(ReportPlot, SvgOfEveryKind) {
   EXPECT_GT(svg->size(), 1000u);
 }
 
+TEST(ReportPlot, CoefficientCurvesNeedNoRecording) {
+  // What `mocarc study` will do: curves only, from an empty input.
+  PlotRequest rq;
+  rq.kind = PlotKind::error_vs_coefficients;
+  rq.title = "Okitsu nami, by power";
+  rq.log_y = false;
+  rq.series = {{"X", {{1, 0.3}, {5, 0.08}}}, {"Y", {{1, 0.1}, {5, 0.01}}}, {"Z", {{3, 0.2}, {9, 0.05}}}};
+  const auto svg = render_plot_svg(ReportInput{}, rq);
+  ASSERT_TRUE(svg.ok()) << svg.error().message;
+  EXPECT_NE(svg->find("</svg>"), std::string::npos);
+  test::TempDir dir;
+  ASSERT_TRUE(write_plot_png(ReportInput{}, rq, dir.file("c.png")).ok());
+  EXPECT_GT(png_stats(dir.file("c.png")).stddev, 5.0);
+}
+
 TEST(ReportPlot, BadRequestsAreUsageErrors) {
   ReportInput in = sample_input(100, false);
   PlotRequest rq;
@@ -353,6 +368,20 @@ TEST(ReportPlot, PngIsWrittenAndNotBlank) {
   EXPECT_GT(st.stddev, 5.0);
   EXPECT_GT(orange_pixels(path, 0, 900, 0, 400), 200);
   EXPECT_FALSE(write_plot_png(in, rq, dir.file("no/such/dir/x.png")).ok());
+  if (const char* keep = std::getenv("MOCARC_KEEP_REPORT")) {  // for looking at the pictures by eye
+    const std::string k = keep;
+    (void)write_plot_png(in, rq, k + "/wire.png");
+    rq.kind = PlotKind::trajectory;
+    rq.marker = "LWRA";
+    (void)write_plot_png(in, rq, k + "/traj.png");
+    rq.kind = PlotKind::frame_error;
+    (void)write_plot_png(in, rq, k + "/ferr.png");
+    rq.kind = PlotKind::error_vs_coefficients;
+    rq.series = {{"window 128", {{1, 0.3}, {5, 0.08}, {10, 0.02}, {40, 0.01}}},
+                 {"window 1024", {{10, 0.2}, {2, 0.5}, {40, 0.015}, {80, 0.004}}}};
+    (void)write_plot_png(in, rq, k + "/evc.png");
+    if (auto svg = render_plot_svg(in, rq); svg.ok()) std::ofstream(k + "/evc.svg") << *svg;
+  }
 }
 
 TEST(ReportPlot, GapsAreNotDrawnInTrajectories) {

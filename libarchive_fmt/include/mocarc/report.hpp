@@ -62,13 +62,14 @@ struct PlotRequest {
   PlotKind kind = PlotKind::wireframe;
   int width = 1000;   // pixels (PNG) or points (SVG)
   int height = 600;
+  std::string title;  // "" = a heading that says what the plot is
   // wireframe
   std::size_t frame = 0;       // index into the stored frames
   Plane plane = Plane::all;
   // trajectory: marker by name (case-insensitive, "Subject:" prefix ignored) and axis 0..2
   std::string marker;
   int axis = 0;
-  // error_vs_coefficients
+  // error_vs_coefficients: needs no recording (the ReportInput may be empty)
   std::vector<CoefficientSeries> series;
   std::string x_label = "coefficients kept";
   std::string y_label = "error";

@@ -114,6 +114,7 @@ void append_kv_table(std::string& out, const char* id, const std::vector<std::pa
 }
 
 std::string format_number(double v, int digits) {
+  if (std::isinf(v)) return v > 0 ? "∞" : "-∞";  // eq. 2 at a coordinate of exactly 0
   std::string s;
   append_number(s, v, digits);
   return s;

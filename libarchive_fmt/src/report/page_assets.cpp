@@ -107,7 +107,12 @@ const char* const kReportJs = R"JS(
   var NF = D.anim_frames.length;
 
   function $(id) { return document.getElementById(id); }
-  function fmt(v, d) { if (v === null || !isFinite(v)) return "–"; return Number(v).toPrecision(d || 4).replace(/\.?0+(e|$)/, "$1"); }
+  function fmt(v, d) {
+    if (v === null || !isFinite(v)) return "–";
+    var t = Number(v).toPrecision(d || 4);
+    /* Trim zeros after a decimal point only: "200" stays "200". */
+    return t.indexOf(".") < 0 ? t : t.replace(/\.?0+(e|$)/, "$1");
+  }
 
   /* Canvas at device resolution, drawn in CSS pixels. */
   function setup(cv) {
@@ -157,11 +162,11 @@ const char* const kReportJs = R"JS(
 
   function niceLength(x) { var p = Math.pow(10, Math.floor(Math.log10(x))), m = x / p; return (m < 2 ? 1 : m < 5 ? 2 : 5) * p; }
 
-  function drawFigure(g, A, f, P, view, color) {
+  function drawFigure(g, A, f, P, view, color, width) {
     function X(v) { return view.x0 + (v - view.ch) * view.s; }
     function Y(v) { return view.y0 - (v - view.cv) * view.s; }
     var base = f * NM * 3;
-    g.strokeStyle = color; g.lineWidth = 1.6; g.beginPath();
+    g.strokeStyle = color; g.lineWidth = width || 1.6; g.beginPath();
     for (var i = 0; i < D.links.length; i++) {
       var a = D.links[i][0], b = D.links[i][1];
       var ah = A[base + a * 3 + P.h], av = A[base + a * 3 + P.v], bh = A[base + b * 3 + P.h], bv = A[base + b * 3 + P.v];
@@ -173,7 +178,7 @@ const char* const kReportJs = R"JS(
     for (var m = 0; m < NM; m++) {
       var h = A[base + m * 3 + P.h], v = A[base + m * 3 + P.v];
       if (h === null) continue;
-      g.beginPath(); g.arc(X(h / Q), Y(v / Q), D.links.length ? 2.2 : 3, 0, 2 * Math.PI); g.fill();
+      g.beginPath(); g.arc(X(h / Q), Y(v / Q), (D.links.length ? 2.2 : 3) + (width ? 1.5 : 0), 0, 2 * Math.PI); g.fill();
     }
   }
 
@@ -198,7 +203,8 @@ const char* const kReportJs = R"JS(
         drawFigure(g, p === 0 ? D.anim.original : D.anim.rebuilt, f, P, view, p === 0 ? COL.orig : COL.rebuilt);
         g.fillStyle = COL.text; g.fillText(p === 0 ? "original" : "rebuilt", p * pw + 8, c.h - 8);
       } else {
-        if (hasOrig) { g.globalAlpha = 0.9; drawFigure(g, D.anim.original, f, P, view, COL.orig); }
+        /* The original is drawn wider underneath, so it shows around the rebuilt figure where the two agree. */
+        if (hasOrig) { g.globalAlpha = 0.55; drawFigure(g, D.anim.original, f, P, view, COL.orig, 4); }
         g.globalAlpha = hasOrig ? 0.85 : 1; drawFigure(g, D.anim.rebuilt, f, P, view, COL.rebuilt); g.globalAlpha = 1;
       }
     }
@@ -206,7 +212,7 @@ const char* const kReportJs = R"JS(
     g.fillStyle = COL.ink || "#1d2433"; g.font = "600 13px system-ui, sans-serif"; g.fillText(P.name + " plane", 8, 16);
     g.font = "12px system-ui, sans-serif"; g.fillStyle = COL.text;
     g.strokeStyle = COL.axis; g.lineWidth = 1; g.beginPath();
-    var ox = c.w - 64, oy = c.h - 14;
+    var ox = c.w - 40, oy = 40; /* axis directions in the top corner, away from the feet */
     g.moveTo(ox, oy); g.lineTo(ox + 22, oy); g.moveTo(ox, oy); g.lineTo(ox, oy - 22); g.stroke();
     g.fillText(AX[P.h], ox + 26, oy + 4); g.fillText(AX[P.v], ox - 4, oy - 26);
     var L = niceLength(60 / s), bx = 10, by = c.h - 12;
@@ -222,6 +228,10 @@ const char* const kReportJs = R"JS(
   function axes(g, box, xlo, xhi, ylo, yhi, xlab, ylab, ylog) {
     g.strokeStyle = COL.grid; g.fillStyle = COL.text; g.lineWidth = 1;
     var xt = ticks(xlo, xhi, 8), yt = ticks(ylo, yhi, 5);
+    if (ylog) { /* whole decades only */
+      yt = []; var st = Math.max(1, Math.ceil((yhi - ylo) / 8));
+      for (var d = Math.ceil(ylo); d <= yhi + 1e-9; d += st) yt.push(d);
+    }
     function X(v) { return box.l + (v - xlo) / (xhi - xlo || 1) * (box.r - box.l); }
     function Y(v) { return box.b - (v - ylo) / (yhi - ylo || 1) * (box.b - box.t); }
     g.beginPath();
@@ -247,7 +257,9 @@ const char* const kReportJs = R"JS(
     var t = axes(g, box, 0, dur, lo / Q, hi / Q, "time (s)", AX[state.axis] + " (" + D.units + ")");
     g.save(); g.beginPath(); g.rect(box.l, box.t, box.r - box.l, box.b - box.t); g.clip();
     series.forEach(function (s) {
-      var E = s[0]; g.strokeStyle = s[1]; g.lineWidth = 1.3; g.beginPath();
+      /* The original goes underneath, wider and lighter, so both show where they agree. */
+      var E = s[0], under = hasOrig && s[1] === COL.orig;
+      g.strokeStyle = s[1]; g.lineWidth = under ? 3.5 : 1.3; g.globalAlpha = under ? 0.5 : 1; g.beginPath();
       var open = false;
       for (var i = 0; i < cols; i++) {
         var a = E[2 * i], b = E[2 * i + 1];
@@ -256,7 +268,7 @@ const char* const kReportJs = R"JS(
         if (!open) { g.moveTo(x, t.Y(a / Q)); open = true; } else g.lineTo(x, t.Y(a / Q));
         if (b !== a) g.lineTo(x, t.Y(b / Q));
       }
-      g.stroke();
+      g.stroke(); g.globalAlpha = 1;
     });
     var xc = t.X((D.anim_frames[state.idx] + 0.5) / D.rate);
     g.strokeStyle = "rgba(0,0,0,0.35)"; g.setLineDash([4, 3]); g.beginPath(); g.moveTo(xc, box.t); g.lineTo(xc, box.b); g.stroke(); g.setLineDash([]);

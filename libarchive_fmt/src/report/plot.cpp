@@ -77,7 +77,14 @@ struct Axes {
 void draw_axes(cairo_t* cr, const Axes& ax, const std::string& xlab, const std::string& ylab) {
   cairo_set_line_width(cr, 1);
   set(cr, kGrid);
-  const auto xt = nice_ticks(ax.x0, ax.x1, 8), yt = nice_ticks(ax.y0, ax.y1, 5);
+  const auto xt = nice_ticks(ax.x0, ax.x1, 8);
+  std::vector<double> yt;
+  if (ax.log_y) {  // whole decades only: "1e-0.5" helps nobody
+    const double step = std::max(1.0, std::ceil((ax.y1 - ax.y0) / 8));
+    for (double t = std::ceil(ax.y0); t <= ax.y1 + 1e-9; t += step) yt.push_back(t);
+  } else {
+    yt = nice_ticks(ax.y0, ax.y1, 5);
+  }
   for (double t : xt) {
     cairo_move_to(cr, ax.X(t), ax.t);
     cairo_line_to(cr, ax.X(t), ax.b);
@@ -123,9 +130,11 @@ void figure_bounds(const Recording& rec, double lo[3], double hi[3]) {
 }
 
 void draw_figure(cairo_t* cr, const Recording& rec, const StickFigure& fig, std::size_t f, int h, int v,
-                 const std::function<double(double)>& X, const std::function<double(double)>& Y, Rgb c) {
-  set(cr, c, 0.9);
-  cairo_set_line_width(cr, 1.6);
+                 const std::function<double(double)>& X, const std::function<double(double)>& Y, Rgb c,
+                 bool underneath = false) {
+  // The original goes underneath, wider and lighter, so both figures show where they agree.
+  set(cr, c, underneath ? 0.5 : 0.9);
+  cairo_set_line_width(cr, underneath ? 4.0 : 1.6);
   for (const auto& [a, b] : fig.links) {
     // A gap at either end: no segment.
     if (!rec.is_valid(f, a) || !rec.is_valid(f, b)) continue;
@@ -133,7 +142,7 @@ void draw_figure(cairo_t* cr, const Recording& rec, const StickFigure& fig, std:
     cairo_line_to(cr, X(rec.at(f, b, h)), Y(rec.at(f, b, v)));
   }
   cairo_stroke(cr);
-  const double radius = fig.links.empty() ? 3.0 : 2.2;
+  const double radius = (fig.links.empty() ? 3.0 : 2.2) + (underneath ? 1.5 : 0.0);
   for (std::size_t m = 0; m < rec.n_markers(); ++m) {
     if (!rec.is_valid(f, m)) continue;
     cairo_new_sub_path(cr);
@@ -163,7 +172,7 @@ void draw_wireframe(cairo_t* cr, const ReportInput& in, const PlotRequest& rq) {
   const double ph = rq.height - top - 30;
   const std::size_t f = rq.frame;
   set(cr, kInk);
-  text(cr, 12, 22, in.title.empty() ? "Wire-frame figure" : in.title, Align::left, 15, true);
+  text(cr, 12, 22, !rq.title.empty() ? rq.title : in.title.empty() ? "Wire-frame figure" : in.title, Align::left, 15, true);
   set(cr, kMuted);
   text(cr, 12, 38,
        "frame " + std::to_string(rb.first_frame + static_cast<std::int64_t>(f)) + " · " +
@@ -184,7 +193,7 @@ void draw_wireframe(cairo_t* cr, const ReportInput& in, const PlotRequest& rq) {
     cairo_set_line_width(cr, 1);
     cairo_rectangle(cr, static_cast<double>(p) * pw + 4, top, pw - 8, ph);
     cairo_stroke(cr);
-    if (orig) draw_figure(cr, *orig, fig, f, h, v, X, Y, kOrig);
+    if (orig) draw_figure(cr, *orig, fig, f, h, v, X, Y, kOrig, true);
     draw_figure(cr, rb, fig, f, h, v, X, Y, kRebuilt);
     set(cr, kInk);
     text(cr, static_cast<double>(p) * pw + 10, top + 16, std::string(report::plane_name(planes[p])) + " plane",
@@ -241,12 +250,13 @@ void draw_trajectory(cairo_t* cr, const ReportInput& in, std::size_t m, const Pl
   ta.y0 = lo;
   ta.y1 = hi;
   set(cr, kInk);
-  text(cr, ta.l, 20, name + " over time", Align::left, 14, true);
+  text(cr, ta.l, 20, rq.title.empty() ? name + " over time" : rq.title, Align::left, 14, true);
   draw_axes(cr, ta, "time (s)", std::string(1, "XYZ"[axis]) + " (" + rb.units + ")");
   clip_to(cr, ta);
-  cairo_set_line_width(cr, 1.3);
   for (const auto& [e, c] : envs) {
-    set(cr, c);
+    const bool underneath = orig && &e == &envs.front().first;  // the original, wider and lighter
+    set(cr, c, underneath ? 0.5 : 1.0);
+    cairo_set_line_width(cr, underneath ? 3.5 : 1.3);
     bool open = false;
     const double n = static_cast<double>(e.lo.size());
     for (std::size_t i = 0; i < e.lo.size(); ++i) {
@@ -282,7 +292,9 @@ void draw_trajectory(cairo_t* cr, const ReportInput& in, std::size_t m, const Pl
   draw_axes(cr, sa, "frequency (Hz)", "power (" + rb.units + "²)");
   clip_to(cr, sa);
   for (const auto& [s, c] : specs) {
-    set(cr, c);
+    const bool underneath = orig && &s == &specs.front().first;
+    set(cr, c, underneath ? 0.5 : 1.0);
+    cairo_set_line_width(cr, underneath ? 3.0 : 1.3);
     bool open = false;
     for (std::size_t i = 0; i < s.power.size(); ++i) {
       if (!(s.power[i] > 0)) {
@@ -312,7 +324,8 @@ void draw_frame_error(cairo_t* cr, const ReportInput& in, const PlotRequest& rq)
   ax.x1 = dur;
   ax.y1 = hi * 1.05;
   set(cr, kInk);
-  text(cr, ax.l, 20, "Error per frame: mean over markers (solid), largest marker (light)", Align::left, 14, true);
+  text(cr, ax.l, 20, rq.title.empty() ? "Error per frame: mean over markers (solid), largest marker (light)" : rq.title,
+       Align::left, 14, true);
   draw_axes(cr, ax, "time (s)", "3-D error (" + rb.units + ")");
   const double n = static_cast<double>(bars.mean.size()), bw = std::max(1.0, (ax.r - ax.l) / n);
   for (std::size_t i = 0; i < bars.mean.size(); ++i) {
@@ -328,7 +341,7 @@ void draw_frame_error(cairo_t* cr, const ReportInput& in, const PlotRequest& rq)
 }
 
 // ---- error against coefficients kept ----
-void draw_error_vs_coefficients(cairo_t* cr, const ReportInput& in, const PlotRequest& rq) {
+void draw_error_vs_coefficients(cairo_t* cr, const PlotRequest& rq) {
   double xlo = std::numeric_limits<double>::infinity(), xhi = -xlo, ylo = xlo, yhi = -xlo;
   for (const auto& s : rq.series)
     for (const auto& [x, y] : s.points) {
@@ -338,6 +351,7 @@ void draw_error_vs_coefficients(cairo_t* cr, const ReportInput& in, const PlotRe
       ylo = std::min(ylo, w), yhi = std::max(yhi, w);
     }
   if (!(xhi >= xlo)) xlo = 0, xhi = 1, ylo = 0, yhi = 1;
+  if (xlo > 0) xlo = 0;  // counts start at none kept
   if (xhi - xlo <= 0) xlo -= 0.5, xhi += 0.5;
   if (rq.log_y) ylo = std::floor(ylo), yhi = std::max(std::ceil(yhi), ylo + 1);
   else {
@@ -348,7 +362,7 @@ void draw_error_vs_coefficients(cairo_t* cr, const ReportInput& in, const PlotRe
   const double legend_w = 190;
   Axes ax{70, 34, rq.width - legend_w, rq.height - 42.0, xlo, xhi, ylo, yhi, rq.log_y};
   set(cr, kInk);
-  text(cr, ax.l, 20, in.title.empty() ? "Error against coefficients kept" : in.title, Align::left, 14, true);
+  text(cr, ax.l, 20, rq.title.empty() ? "Error against coefficients kept" : rq.title, Align::left, 14, true);
   draw_axes(cr, ax, rq.x_label, rq.y_label + (rq.log_y ? " (log scale)" : ""));
   for (std::size_t k = 0; k < rq.series.size(); ++k) {
     auto pts = rq.series[k].points;
@@ -388,6 +402,11 @@ Status validate(const ReportInput& in, const PlotRequest& rq, std::size_t* marke
   if (rq.width < 100 || rq.height < 100 || rq.width > 20000 || rq.height > 20000)
     return usage_error("The plot size " + std::to_string(rq.width) + "x" + std::to_string(rq.height) +
                        " is outside 100..20000 pixels.");
+  // The study's curves need no recording: `mocarc study` can pass an empty ReportInput.
+  if (rq.kind == PlotKind::error_vs_coefficients) {
+    if (rq.series.empty()) return usage_error("The error-vs-coefficients plot needs at least one series.");
+    return {};
+  }
   std::string why;
   if (!recording_is_consistent(in.rebuilt, &why)) return input_error("The rebuilt recording is not consistent: " + why);
   if (in.original) MOCARC_TRY(report::check_comparable(in.rebuilt, *in.original));
@@ -424,7 +443,7 @@ void draw(cairo_t* cr, const ReportInput& in, const PlotRequest& rq, std::size_t
     case PlotKind::wireframe: draw_wireframe(cr, in, rq); break;
     case PlotKind::trajectory: draw_trajectory(cr, in, marker, rq); break;
     case PlotKind::frame_error: draw_frame_error(cr, in, rq); break;
-    case PlotKind::error_vs_coefficients: draw_error_vs_coefficients(cr, in, rq); break;
+    case PlotKind::error_vs_coefficients: draw_error_vs_coefficients(cr, rq); break;
   }
 }
 
