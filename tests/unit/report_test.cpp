@@ -475,8 +475,10 @@ TEST(ReportBrowser, DrawsAnimatesAndHasNoScriptErrors) {
   const int budgets[2] = {1000, 3000};
   for (int i = 0; i < 2; ++i) {
     const std::string dom = dir.file("dom" + std::to_string(i) + ".html");
+    // The second run also draws the side-by-side view and follows the figure.
     rc = std::system((chromium_command(dir.file("profile-dom" + std::to_string(i)),
-                                       "--virtual-time-budget=" + std::to_string(budgets[i]) + " --dump-dom", url) +
+                                       "--virtual-time-budget=" + std::to_string(budgets[i]) + " --dump-dom",
+                                       i == 0 ? url : url + "#side,follow") +
                       " >" + dom + " 2>" + log).c_str());
     ASSERT_EQ(rc, 0) << read_text(log);
     const std::string d = read_text(dom);

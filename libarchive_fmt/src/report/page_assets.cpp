@@ -123,6 +123,7 @@ const char* const kReportJs = R"JS(
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
     g.clearRect(0, 0, w, h);
     g.font = "12px system-ui, sans-serif";
+    g.lineJoin = "round"; g.lineCap = "round"; /* min/max envelopes zigzag: mitred joins would spike */
     return { g: g, w: w, h: h };
   }
 
@@ -379,7 +380,7 @@ const char* const kReportJs = R"JS(
   lg.innerHTML = (hasOrig ? '<span><i class="sw" style="background:' + COL.orig + '"></i>original</span>' : "") +
     '<span><i class="sw" style="background:' + COL.rebuilt + '"></i>rebuilt from the archive</span>' +
     "<span>" + (D.marker_set ? "segments: " + D.marker_set + " marker set" : "marker set not recognised: points only") + "</span>" +
-    (NF < D.n_frames ? "<span>animation shows every " + fmt(D.n_frames / NF, 3) + "th frame</span>" : "");
+    (NF < D.n_frames ? "<span>animation shows one frame in " + fmt(D.n_frames / NF, 3) + "</span>" : "");
 
   /* Playback in recording time: each tick moves the position by the time elapsed, so the speed does not depend on
      how many frames the page holds. A fixed tick (not the wall clock) keeps it deterministic under virtual time. */
@@ -395,6 +396,14 @@ const char* const kReportJs = R"JS(
     setTimeout(tick, TICK_MS);
   }
 
+  /* A dancer who travels far across the floor would be a speck at the full extent: follow the figure then. */
+  var size = Math.max(extent[0], extent[1], extent[2]);
+  for (var a = 0; a < 3; a++) if (size > 0 && bounds[a][1] - bounds[a][0] > 3 * size) state.follow = true;
+  /* "#side" or "#follow" in the address pick the view, for links and for tests of each view. */
+  if (/side/.test(location.hash) && hasOrig) state.layout = "side";
+  if (/follow/.test(location.hash)) state.follow = true;
+  $("layout").value = state.layout;
+  $("follow").checked = state.follow;
   window.addEventListener("resize", function () { showFrame(); drawSpectrum(); });
   buildTable();
   selectMarker(0);
