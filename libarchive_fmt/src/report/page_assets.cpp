@@ -196,9 +196,10 @@ const char* const kReportJs = R"JS(
       rh = (bounds[P.h][1] - bounds[P.h][0]) / Q || 1; rv = (bounds[P.v][1] - bounds[P.v][0]) / Q || 1;
       ch = (bounds[P.h][0] + bounds[P.h][1]) / 2 / Q; cv = (bounds[P.v][0] + bounds[P.v][1]) / 2 / Q;
     }
-    var s = Math.min((pw - 2 * pad) / rh, (c.h - 2 * pad - 14) / rv);
+    /* Room above for the title and below for the scale bar and labels, so they never cross the figure. */
+    var s = Math.min((pw - 2 * pad) / rh, (c.h - 2 * pad - 44) / rv);
     for (var p = 0; p < panels; p++) {
-      var view = { x0: p * pw + pw / 2, y0: c.h / 2 + 4, s: s, ch: ch, cv: cv };
+      var view = { x0: p * pw + pw / 2, y0: c.h / 2 - 4, s: s, ch: ch, cv: cv };
       if (p === 1) { g.strokeStyle = COL.grid; g.beginPath(); g.moveTo(pw, 8); g.lineTo(pw, c.h - 8); g.stroke(); }
       if (panels === 2) {
         drawFigure(g, p === 0 ? D.anim.original : D.anim.rebuilt, f, P, view, p === 0 ? COL.orig : COL.rebuilt);
@@ -379,7 +380,7 @@ const char* const kReportJs = R"JS(
   var lg = $("legend");
   lg.innerHTML = (hasOrig ? '<span><i class="sw" style="background:' + COL.orig + '"></i>original</span>' : "") +
     '<span><i class="sw" style="background:' + COL.rebuilt + '"></i>rebuilt from the archive</span>' +
-    "<span>" + (D.marker_set ? "segments: " + D.marker_set + " marker set" : "marker set not recognised: points only") + "</span>" +
+    "<span>" + (D.marker_set ? "segments from the " + D.marker_set + " set" : "marker set not recognised: points only") + "</span>" +
     (NF < D.n_frames ? "<span>animation shows one frame in " + fmt(D.n_frames / NF, 3) + "</span>" : "");
 
   /* Playback in recording time: each tick moves the position by the time elapsed, so the speed does not depend on
