@@ -7,7 +7,7 @@ namespace mocarc {
 namespace {
 // The default scheme comes first (scheme_names() promises it).
 std::vector<const Scheme*> all_schemes() {
-  return {&detail::study_fft_scheme()};
+  return {&detail::mocarc_dct_scheme(), &detail::study_fft_scheme()};
 }
 }  // namespace
 

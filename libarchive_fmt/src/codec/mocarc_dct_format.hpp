@@ -1,0 +1,86 @@
+// mocarc_dct_format.hpp (private): constants and segment coding of mocarc-dct (spec/CODEC-mocarc-dct.md).
+// One place for every number of the bitstream; the spec section is named beside each.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "mocarc/error.hpp"
+
+namespace mocarc::detail::dct {
+
+inline constexpr std::int64_t kFormatVersion = 1;       // spec §2: params "version"
+inline constexpr std::size_t kDefaultBlockFrames = 1024; // spec §2: measured best of 256/1024/4096 (bench/README)
+inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
+inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
+inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)
+inline constexpr std::size_t kMaxBlockFrames = 1u << 20; // spec §2: a decoder may reject larger blocks
+
+// Coefficient contexts (spec §6.2).
+inline constexpr unsigned kBands = 16;
+inline constexpr unsigned kClasses = 7;
+inline constexpr unsigned kGammaLen = 64;                // unary prefix positions of an adaptive gamma code
+
+// Probability models of one segment; all start at kProbInit (spec §5.2).
+struct Models {
+  std::uint16_t zero[kBands * kClasses];      // coefficient k >= 1 is zero
+  std::uint16_t gt1[4 * kClasses];            // |q| > 1
+  std::uint16_t gt2[4 * kClasses];            // |q| > 2
+  std::uint16_t rest[kClasses][kGammaLen];    // gamma prefix of |q| - 2
+  std::uint16_t count[kGammaLen];             // gamma prefix of K + 1 (coefficients coded)
+  std::uint16_t dc_zero[1];
+  std::uint16_t dc[kGammaLen];                // gamma prefix of |q0|
+  std::uint16_t ncorr[kGammaLen];             // gamma prefix of the number of corrections + 1
+  std::uint16_t gap[kGammaLen];               // gamma prefix of the run before a correction + 1
+  std::uint16_t cmag[kGammaLen];              // gamma prefix of |correction|
+  void reset();
+};
+
+// spec §6.1: band of coefficient index k >= 1.
+inline unsigned coefficient_band(std::size_t k) {
+  if (k < 4) return static_cast<unsigned>(k - 1);  // 0, 1, 2
+  // half-octaves from 4: [4,6) -> 3, [6,8) -> 4, [8,12) -> 5, [12,16) -> 6, ...
+  unsigned l = 0;
+  while ((std::size_t{1} << (l + 1)) <= k) ++l;  // l = floor(log2 k) >= 2
+  const unsigned half = (k >= (std::size_t{3} << (l - 1))) ? 1u : 0u;
+  const unsigned b = 3 + 2 * (l - 2) + half;
+  return b < kBands ? b : kBands - 1;
+}
+// spec §6.1: class of the two previous magnitudes' sum.
+inline unsigned magnitude_class(std::uint64_t s) {
+  if (s <= 2) return static_cast<unsigned>(s);
+  if (s <= 4) return 3;
+  if (s <= 8) return 4;
+  if (s <= 16) return 5;
+  return 6;
+}
+
+// What one segment holds once entropy-decoded (spec §4).
+struct SegmentSymbols {
+  unsigned bound_shift = 0;
+  unsigned step_code = kStepCodeBias;
+  std::vector<std::int64_t> coefficients;          // K quantized DCT coefficients (the rest are zero)
+  std::vector<std::pair<std::uint32_t, std::int64_t>> corrections;  // (frame in block, value), increasing frames
+};
+
+// Entropy-codes `s` for a block of n frames (spec §4–6). Appends to out.
+void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out);
+// Parses a segment for a block of n frames. all_gap is set for a block without valid samples.
+Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap);
+
+// spec §7: x = IDCT(q * step) + 2 * bound * correction, for n frames. The one reconstruction routine:
+// the encoder measures its error through it (via decode_block), the decoder uses it.
+void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std::span<double> out);
+Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std::size_t n, std::span<double> out);
+
+// Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
+void forward_dct(std::span<const double> x, std::span<double> coef);
+void inverse_dct(std::span<const double> coef, std::span<double> x);
+
+double segment_bound(double base_bound, unsigned bound_shift);  // spec §3
+double segment_step(double bound, unsigned step_code);          // spec §3
+
+}  // namespace mocarc::detail::dct

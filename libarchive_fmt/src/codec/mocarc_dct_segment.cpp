@@ -1,0 +1,211 @@
+// mocarc-dct segment bitstream: header bytes, binarisation and contexts (spec/CODEC-mocarc-dct.md §3–§7).
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "codec/mocarc_dct_format.hpp"
+#include "codec/mocarc_dct_rc.hpp"
+
+namespace mocarc::detail::dct {
+
+void Models::reset() {
+  // Every model of the segment starts at P(0) = 1/2 (spec §5.2); Models is plain uint16 arrays.
+  std::uint16_t* p = reinterpret_cast<std::uint16_t*>(this);
+  std::fill(p, p + sizeof(Models) / sizeof(std::uint16_t), kProbInit);
+}
+static_assert(sizeof(Models) % sizeof(std::uint16_t) == 0);
+
+double segment_bound(double base_bound, unsigned bound_shift) {
+  return base_bound * std::exp2(-static_cast<double>(bound_shift) / 8.0);
+}
+double segment_step(double bound, unsigned step_code) {
+  return bound * std::exp2((static_cast<double>(step_code) - kStepCodeBias) / 16.0);
+}
+
+namespace {
+
+unsigned bit_length(std::uint64_t v) {
+  unsigned l = 0;
+  while (v) {
+    ++l;
+    v >>= 1;
+  }
+  return l;
+}
+
+// spec §5.4: adaptive Elias-gamma code of v >= 1 with prefix models m[0..63].
+void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
+  const unsigned len = bit_length(v);  // 1..64
+  for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(m[i], 1);
+  if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
+  rc.encode_direct(v, len - 1);  // the leading 1 is implied
+}
+bool get_gamma(RangeDecoder& rc, std::uint16_t* m, std::uint64_t& v) {
+  unsigned len = 1;
+  while (len < kGammaLen && rc.decode_bit(m[len - 1]) == 1) ++len;
+  const std::uint64_t low = rc.decode_direct(len - 1);
+  v = (len == 64 ? 0 : (std::uint64_t{1} << (len - 1))) | low;
+  if (len == 64) v |= std::uint64_t{1} << 63;
+  return !rc.overrun();
+}
+
+constexpr std::uint64_t kMaxMagnitude = std::uint64_t{1} << 62;  // spec §4: |values| < 2^62
+
+std::uint64_t magnitude(std::int64_t v) {
+  return v < 0 ? static_cast<std::uint64_t>(-(v + 1)) + 1 : static_cast<std::uint64_t>(v);
+}
+
+}  // namespace
+
+void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out) {
+  out.push_back(static_cast<std::uint8_t>(s.bound_shift));
+  out.push_back(static_cast<std::uint8_t>(s.step_code));
+  Models m;
+  m.reset();
+  RangeEncoder rc(out);
+  const std::size_t K = s.coefficients.size();
+  put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
+  (void)n;
+  if (K >= 1) {
+    const std::int64_t q0 = s.coefficients[0];
+    rc.encode_bit(m.dc_zero[0], q0 != 0);
+    if (q0 != 0) {
+      rc.encode_direct(q0 < 0, 1);
+      put_gamma(rc, m.dc, magnitude(q0));
+    }
+  }
+  std::uint64_t prev1 = 0, prev2 = 0;  // |q_{k-1}|, |q_{k-2}|, DC excluded (spec §6.1)
+  for (std::size_t k = 1; k < K; ++k) {
+    const std::int64_t q = s.coefficients[k];
+    const unsigned band = coefficient_band(k), cls = magnitude_class(prev1 + prev2);
+    const std::uint64_t a = magnitude(q);
+    rc.encode_bit(m.zero[band * kClasses + cls], a != 0);
+    if (a != 0) {
+      rc.encode_direct(q < 0, 1);
+      const unsigned g = std::min(band / 4, 3u) * kClasses + cls;
+      rc.encode_bit(m.gt1[g], a > 1);
+      if (a > 1) {
+        rc.encode_bit(m.gt2[g], a > 2);
+        if (a > 2) put_gamma(rc, m.rest[cls], a - 2);
+      }
+    }
+    prev2 = prev1;
+    prev1 = std::min<std::uint64_t>(a, 1u << 20);
+  }
+  put_gamma(rc, m.ncorr, s.corrections.size() + 1);
+  std::uint64_t next = 0;  // first frame a correction may be at
+  for (const auto& [frame, v] : s.corrections) {
+    put_gamma(rc, m.gap, frame - next + 1);
+    rc.encode_direct(v < 0, 1);
+    put_gamma(rc, m.cmag, magnitude(v));
+    next = std::uint64_t{frame} + 1;
+  }
+  rc.finish();
+}
+
+Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap) {
+  all_gap = false;
+  s.coefficients.clear();
+  s.corrections.clear();
+  if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
+  if (bytes[0] == kAllGapSegment) {
+    // spec §3: an all-gap block is exactly one byte.
+    if (bytes.size() != 1) return verification_error("mocarc-dct all-gap segment has trailing bytes");
+    all_gap = true;
+    return {};
+  }
+  if (bytes.size() < 2 + 4) return verification_error("mocarc-dct segment is shorter than its header");
+  s.bound_shift = bytes[0];
+  s.step_code = bytes[1];
+  Models m;
+  m.reset();
+  RangeDecoder rc(bytes.data() + 2, bytes.size() - 2);
+  std::uint64_t v = 0;
+  if (!get_gamma(rc, m.count, v) || v - 1 > n)
+    return verification_error("mocarc-dct segment: coefficient count out of range");
+  const std::size_t K = static_cast<std::size_t>(v - 1);
+  s.coefficients.resize(K);
+  if (K >= 1) {
+    std::int64_t q0 = 0;
+    if (rc.decode_bit(m.dc_zero[0])) {
+      const bool neg = rc.decode_direct(1) != 0;
+      if (!get_gamma(rc, m.dc, v) || v >= kMaxMagnitude)
+        return verification_error("mocarc-dct segment: DC coefficient out of range");
+      q0 = neg ? -static_cast<std::int64_t>(v) : static_cast<std::int64_t>(v);
+    }
+    s.coefficients[0] = q0;
+  }
+  std::uint64_t prev1 = 0, prev2 = 0;
+  for (std::size_t k = 1; k < K; ++k) {
+    const unsigned band = coefficient_band(k), cls = magnitude_class(prev1 + prev2);
+    std::uint64_t a = 0;
+    std::int64_t q = 0;
+    if (rc.decode_bit(m.zero[band * kClasses + cls])) {
+      const bool neg = rc.decode_direct(1) != 0;
+      const unsigned g = std::min(band / 4, 3u) * kClasses + cls;
+      a = 1;
+      if (rc.decode_bit(m.gt1[g])) {
+        a = 2;
+        if (rc.decode_bit(m.gt2[g])) {
+          if (!get_gamma(rc, m.rest[cls], v) || v >= kMaxMagnitude)
+            return verification_error("mocarc-dct segment: coefficient out of range");
+          a = v + 2;
+        }
+      }
+      q = neg ? -static_cast<std::int64_t>(a) : static_cast<std::int64_t>(a);
+    }
+    if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (coefficients)");
+    s.coefficients[k] = q;
+    prev2 = prev1;
+    prev1 = std::min<std::uint64_t>(a, 1u << 20);
+  }
+  // spec §6: the last coded coefficient is non-zero (K is the count up to the last non-zero one).
+  if (K >= 1 && s.coefficients[K - 1] == 0)
+    return verification_error("mocarc-dct segment: last coded coefficient is zero");
+  if (!get_gamma(rc, m.ncorr, v) || v - 1 > n)
+    return verification_error("mocarc-dct segment: correction count out of range");
+  const std::size_t n_corr = static_cast<std::size_t>(v - 1);
+  s.corrections.reserve(n_corr);
+  std::uint64_t next = 0;
+  for (std::size_t i = 0; i < n_corr; ++i) {
+    if (!get_gamma(rc, m.gap, v) || v - 1 >= n - std::min<std::uint64_t>(next, n))
+      return verification_error("mocarc-dct segment: correction position out of range");
+    const std::uint64_t frame = next + (v - 1);
+    const bool neg = rc.decode_direct(1) != 0;
+    if (!get_gamma(rc, m.cmag, v) || v >= kMaxMagnitude)
+      return verification_error("mocarc-dct segment: correction out of range");
+    s.corrections.emplace_back(static_cast<std::uint32_t>(frame),
+                               neg ? -static_cast<std::int64_t>(v) : static_cast<std::int64_t>(v));
+    next = frame + 1;
+  }
+  if (!rc.finished_cleanly())
+    return verification_error("mocarc-dct segment is damaged (range coder did not end cleanly)");
+  return {};
+}
+
+void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std::span<double> out) {
+  // spec §7: x = IDCT(q * step) + (2 * bound) * c, every product and sum in IEEE double.
+  const double bound = segment_bound(base_bound, s.bound_shift);
+  const double step = segment_step(bound, s.step_code);
+  std::vector<double> coef(n, 0.0);
+  for (std::size_t k = 0; k < s.coefficients.size() && k < n; ++k)
+    coef[k] = static_cast<double>(s.coefficients[k]) * step;
+  inverse_dct(coef, out.first(n));
+  const double corr_step = 2.0 * bound;
+  for (const auto& [frame, v] : s.corrections)
+    if (frame < n) out[frame] += corr_step * static_cast<double>(v);
+}
+
+Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std::size_t n, std::span<double> out) {
+  SegmentSymbols s;
+  bool all_gap = false;
+  MOCARC_TRY(read_segment(bytes, n, s, all_gap));
+  if (all_gap) {
+    std::fill(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(n), 0.0);  // spec §3: gaps decode as 0
+    return {};
+  }
+  reconstruct(s, base_bound, n, out);
+  return {};
+}
+
+}  // namespace mocarc::detail::dct
