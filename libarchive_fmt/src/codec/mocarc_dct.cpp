@@ -18,8 +18,14 @@ namespace {
 using namespace dct;
 
 // Encoder choices (not part of the format: any values decode).
-constexpr unsigned kStepCodeDefault = kStepCodeBias + 16;  // step = 2 * bound: measured best of 1.5/2/2.5/3 x bound
-constexpr double kDeadzone = 0.15;                          // rounding offset towards zero for k >= 1
+#ifndef MOCARC_DCT_STEP
+#define MOCARC_DCT_STEP 16
+#endif
+constexpr unsigned kStepCodeDefault = kStepCodeBias + MOCARC_DCT_STEP;  // step = 2 * bound: measured best of 1.5/2/2.5/3 x bound
+#ifndef MOCARC_DCT_DZ
+#define MOCARC_DCT_DZ 0.15
+#endif
+constexpr double kDeadzone = MOCARC_DCT_DZ;                          // rounding offset towards zero for k >= 1
 
 // Fills gaps by linear interpolation between valid neighbours (constant before the first / after the last):
 // a smooth fill keeps the DCT spectrum compact; the decoder's values there are discarded (spec §8).

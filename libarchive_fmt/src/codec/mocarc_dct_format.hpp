@@ -13,7 +13,10 @@
 namespace mocarc::detail::dct {
 
 inline constexpr std::int64_t kFormatVersion = 1;       // spec §2: params "version"
-inline constexpr std::size_t kDefaultBlockFrames = 1024; // spec §2: measured best of 256/1024/4096 (bench/README)
+#ifndef MOCARC_DCT_BLOCK
+#define MOCARC_DCT_BLOCK 1024
+#endif
+inline constexpr std::size_t kDefaultBlockFrames = MOCARC_DCT_BLOCK; // spec §2: measured best of 256/1024/4096 (bench/README)
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)

@@ -4,16 +4,17 @@
 #include <cstring>
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/mocarc_dct_init.hpp"
 #include "codec/mocarc_dct_rc.hpp"
 
 namespace mocarc::detail::dct {
 
+static_assert(sizeof(Models) == sizeof(kInitProbs), "Models and its initial table (spec Appendix A) must agree");
+
 void Models::reset() {
-  // Every model of the segment starts at P(0) = 1/2 (spec §5.2); Models is plain uint16 arrays.
-  std::uint16_t* p = reinterpret_cast<std::uint16_t*>(this);
-  std::fill(p, p + sizeof(Models) / sizeof(std::uint16_t), kProbInit);
+  // Every segment starts from the fixed table of spec Appendix A (independent decoding, spec §5.2).
+  std::memcpy(static_cast<void*>(this), kInitProbs, sizeof(kInitProbs));
 }
-static_assert(sizeof(Models) % sizeof(std::uint16_t) == 0);
 
 double segment_bound(double base_bound, unsigned bound_shift) {
   return base_bound * std::exp2(-static_cast<double>(bound_shift) / 8.0);
@@ -62,6 +63,9 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
   out.push_back(static_cast<std::uint8_t>(s.step_code));
   Models m;
   m.reset();
+#ifdef MOCARC_DCT_TRAIN
+  train_base = reinterpret_cast<std::uint16_t*>(&m);
+#endif
   RangeEncoder rc(out);
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
