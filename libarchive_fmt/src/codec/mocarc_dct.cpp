@@ -190,7 +190,7 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     if (!(chan_bound[c] > 0) || chan_bound[c] < max_abs[c] * 0x1p-40)
       return input_error("mocarc-dct: the error target is too small for the magnitude of channel " + std::to_string(c));
   }
-  const double base_bound = *std::max_element(chan_bound.begin(), chan_bound.end() - (cs.n_channels ? 0 : 0));
+  const double base_bound = chan_bound.empty() ? target : *std::max_element(chan_bound.begin(), chan_bound.end());
   std::vector<ChannelPlan> plans(cs.n_channels);
   for (std::size_t c = 0; c < cs.n_channels; ++c) {
     // spec §3: bound_seg = base * 2^(-shift/8) must not exceed the channel's bound.

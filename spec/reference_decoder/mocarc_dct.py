@@ -1,0 +1,264 @@
+"""Reference decoder of one mocarc-dct segment (spec/CODEC-mocarc-dct.md), clarity first.
+
+Laid out like the spec: §3 header, §5 range decoder, §5.4 gamma codes, §6 symbols, §7 reconstruction.
+Needs numpy only. Usage:
+
+    from mocarc_dct import decode_segment
+    x = decode_segment(segment_bytes, n_frames_in_block, bound)   # numpy float64 array of n values
+
+`bound` is the codec group's parameter "bound" (spec §2). Raises ValueError on a damaged segment.
+"""
+import numpy as np
+
+# spec §5.2
+PROB_BITS = 11
+ADAPT_SHIFT = 4
+TOP = 1 << 24
+# spec §3
+ALL_GAP = 0xFF
+STEP_CODE_BIAS = 128
+# spec §6.1
+BANDS = 16
+CLASSES = 7
+GAMMA_LEN = 64
+MAX_MAGNITUDE = 1 << 62
+
+# spec Appendix A: initial P(bit = 0) * 2048 of every model, in the order of the model table of spec §5.2.
+INIT_PROBS = [
+    31, 1024, 1024, 1024, 1024, 1024, 1024, 512, 256, 512, 341, 158, 73, 31, 1024, 1024,
+    1024, 1024, 683, 683, 31, 1024, 1024, 1024, 1024, 512, 228, 31, 1024, 1024, 1024, 1024,
+    410, 146, 31, 1024, 1024, 1024, 683, 228, 171, 31, 1024, 1024, 683, 512, 158, 50,
+    31, 512, 683, 228, 307, 171, 104, 31, 683, 293, 315, 118, 122, 76, 31, 301,
+    169, 301, 222, 166, 73, 31, 738, 558, 396, 298, 176, 110, 31, 993, 717, 480,
+    286, 185, 117, 34, 1090, 715, 479, 340, 238, 141, 47, 1268, 893, 621, 433, 266,
+    147, 63, 1481, 1080, 711, 452, 274, 160, 79, 1639, 1093, 776, 565, 331, 165, 88,
+    31, 256, 512, 341, 256, 57, 31, 512, 683, 205, 98, 106, 71, 31, 1241, 999,
+    869, 537, 303, 179, 36, 1706, 1544, 1345, 898, 498, 255, 96, 31, 256, 512, 341,
+    137, 114, 31, 512, 683, 614, 195, 111, 57, 31, 839, 842, 738, 613, 351, 192,
+    35, 1460, 1377, 1267, 1021, 581, 281, 101, 712, 526, 219, 85, 39, 44, 73, 104,
+    154, 217, 331, 471, 637, 815, 976, 1270, 1206, 2017, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1162, 1404, 1526, 1571, 1489, 1202, 1126, 819,
+    585, 1024, 1024, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1088, 1358, 1500, 1524, 1538, 1587, 1078, 1434,
+    1024, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 913, 1244, 1465, 1554, 1593, 1662, 1476, 1103,
+    1170, 512, 1024, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 611, 1005, 1342, 1528, 1580, 1593, 1513, 1525,
+    1103, 1170, 1024, 683, 683, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 293, 591, 1042, 1396, 1553, 1588, 1563, 1482,
+    1429, 731, 1024, 1365, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 47, 96, 187, 314, 417, 486, 540, 597,
+    676, 770, 866, 964, 1080, 1278, 1299, 1330, 1651, 2017, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 31, 31, 31, 31, 31, 31, 80, 345,
+    879, 1492, 2017, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 31, 31, 31, 31, 31, 31, 31, 31,
+    31, 35, 64, 116, 197, 342, 537, 801, 837, 983, 1932, 1975, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 31, 36, 168, 408, 515, 796, 1739,
+    2017, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 364, 425, 633, 938, 1141, 1133, 1130,
+    1225, 1481, 2017, 1843, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 2010, 1824, 2017, 1365, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+]
+
+
+# spec §5.2: the model table; offsets into one flat list of 937 probabilities.
+def _layout():
+    sizes = [("zero", BANDS * CLASSES), ("gt1", 4 * CLASSES), ("gt2", 4 * CLASSES), ("rest", CLASSES * GAMMA_LEN),
+             ("count", GAMMA_LEN), ("dc_zero", 1), ("dc", GAMMA_LEN), ("ncorr", GAMMA_LEN), ("gap", GAMMA_LEN),
+             ("cmag", GAMMA_LEN)]
+    off, o = {}, 0
+    for name, size in sizes:
+        off[name] = o
+        o += size
+    assert o == len(INIT_PROBS)
+    return off
+
+
+OFFSET = _layout()
+
+
+class RangeDecoder:
+    """spec §5.1: LZMA's range decoder without the leading zero byte."""
+
+    def __init__(self, data):
+        self.data, self.pos, self.range, self.code, self.overrun = data, 0, 0xFFFFFFFF, 0, False
+        for _ in range(4):
+            self.code = ((self.code << 8) | self._byte()) & 0xFFFFFFFF
+
+    def _byte(self):
+        if self.pos < len(self.data):
+            self.pos += 1
+            return self.data[self.pos - 1]
+        self.overrun = True
+        return 0
+
+    def _normalize(self):
+        while self.range < TOP:
+            self.range = (self.range << 8) & 0xFFFFFFFF
+            self.code = ((self.code << 8) | self._byte()) & 0xFFFFFFFF
+
+    def bit(self, probs, i):
+        p = probs[i]
+        bound = (self.range >> PROB_BITS) * p
+        if self.code < bound:
+            self.range = bound
+            probs[i] = p + (((1 << PROB_BITS) - p) >> ADAPT_SHIFT)
+            b = 0
+        else:
+            self.code -= bound
+            self.range -= bound
+            probs[i] = p - (p >> ADAPT_SHIFT)
+            b = 1
+        self._normalize()
+        return b
+
+    def direct(self, n):
+        v = 0
+        for _ in range(n):
+            self.range >>= 1
+            b = 0
+            if self.code >= self.range:
+                self.code -= self.range
+                b = 1
+            v = (v << 1) | b
+            self._normalize()
+        return v
+
+    def finished_cleanly(self):
+        return not self.overrun and self.pos == len(self.data) and self.code == 0
+
+
+def _gamma(rc, probs, base):
+    """spec §5.4: adaptive Elias-gamma code of v >= 1."""
+    length = 1
+    while length < GAMMA_LEN and rc.bit(probs, base + length - 1) == 1:
+        length += 1
+    v = (1 << (length - 1)) | rc.direct(length - 1)
+    if rc.overrun:
+        raise ValueError("segment is truncated")
+    return v
+
+
+def coefficient_band(k):
+    """spec §6.1"""
+    if k < 4:
+        return k - 1
+    l = k.bit_length() - 1
+    half = 1 if k >= (3 << (l - 1)) else 0
+    return min(3 + 2 * (l - 2) + half, BANDS - 1)
+
+
+def magnitude_class(s):
+    """spec §6.1"""
+    if s <= 2:
+        return s
+    if s <= 4:
+        return 3
+    if s <= 8:
+        return 4
+    if s <= 16:
+        return 5
+    return 6
+
+
+def idct(coef):
+    """spec §7.1: orthonormal DCT-III (inverse of the orthonormal DCT-II)."""
+    n = len(coef)
+    k = np.arange(n)[:, None]
+    t = np.arange(n)[None, :]
+    basis = np.cos(np.pi * k * (2 * t + 1) / (2 * n)) * np.sqrt(2.0 / n)
+    basis[0, :] = np.sqrt(1.0 / n)
+    return coef @ basis
+
+
+def decode_segment(data, n, bound):
+    """Decodes one segment of a block of n frames (spec §3-§7). Returns float64[n]."""
+    data = bytes(data)
+    if len(data) == 0:
+        raise ValueError("segment is empty")
+    if data[0] == ALL_GAP:
+        if len(data) != 1:
+            raise ValueError("all-gap segment has trailing bytes")
+        return np.zeros(n)
+    if len(data) < 6:
+        raise ValueError("segment is shorter than its header")
+    bound_shift, step_code = data[0], data[1]
+    seg_bound = bound * 2.0 ** (-bound_shift / 8.0)                      # spec §3
+    step = seg_bound * 2.0 ** ((step_code - STEP_CODE_BIAS) / 16.0)       # spec §3
+    probs = list(INIT_PROBS)
+    rc = RangeDecoder(data[2:])
+    K = _gamma(rc, probs, OFFSET["count"]) - 1                            # spec §6.2
+    if K > n:
+        raise ValueError("coefficient count out of range")
+    q = [0] * K
+    if K >= 1:
+        if rc.bit(probs, OFFSET["dc_zero"]):
+            neg = rc.direct(1)
+            a = _gamma(rc, probs, OFFSET["dc"])
+            if a >= MAX_MAGNITUDE:
+                raise ValueError("DC out of range")
+            q[0] = -a if neg else a
+    prev1 = prev2 = 0
+    for k in range(1, K):
+        band, cls = coefficient_band(k), magnitude_class(prev1 + prev2)
+        a = 0
+        if rc.bit(probs, OFFSET["zero"] + band * CLASSES + cls):
+            neg = rc.direct(1)
+            g = min(band // 4, 3) * CLASSES + cls
+            a = 1
+            if rc.bit(probs, OFFSET["gt1"] + g):
+                a = 2
+                if rc.bit(probs, OFFSET["gt2"] + g):
+                    a = _gamma(rc, probs, OFFSET["rest"] + cls * GAMMA_LEN) + 2
+                    if a - 2 >= MAX_MAGNITUDE:
+                        raise ValueError("coefficient out of range")
+            q[k] = -a if neg else a
+        prev2, prev1 = prev1, min(a, 1 << 20)
+    if K >= 1 and q[K - 1] == 0:
+        raise ValueError("last coded coefficient is zero")
+    n_corr = _gamma(rc, probs, OFFSET["ncorr"]) - 1                       # spec §6.3
+    if n_corr > n:
+        raise ValueError("correction count out of range")
+    corrections, nxt = [], 0
+    for _ in range(n_corr):
+        frame = nxt + _gamma(rc, probs, OFFSET["gap"]) - 1
+        if frame >= n:
+            raise ValueError("correction position out of range")
+        neg = rc.direct(1)
+        v = _gamma(rc, probs, OFFSET["cmag"])
+        corrections.append((frame, -v if neg else v))
+        nxt = frame + 1
+    if not rc.finished_cleanly():
+        raise ValueError("segment is damaged (range coder did not end cleanly)")
+    coef = np.zeros(n)
+    coef[:K] = np.array(q, dtype=np.float64) * step                       # spec §7
+    x = idct(coef)
+    for frame, v in corrections:
+        x[frame] += 2.0 * seg_bound * v
+    return x

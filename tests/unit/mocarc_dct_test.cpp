@@ -1,0 +1,243 @@
+// mocarc_dct_test.cpp: the default scheme (spec/CODEC-mocarc-dct.md): the bound on every valid sample, partial
+// decodes equal slices of the full decode, damaged segments are errors, error-rate targets, and the Python
+// reference decoder agrees with the C++ one.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "codec/schemes.hpp"
+#include "mocarc/codec.hpp"
+#include "test_support.hpp"
+
+namespace mocarc {
+namespace {
+
+const Scheme& dct_scheme() { return detail::mocarc_dct_scheme(); }
+
+// Smooth motion + capture noise, with optional gaps, in mm.
+ChannelSet make_channels(std::size_t frames, std::size_t channels, double noise_mm, double gap_fraction,
+                         unsigned seed = 1, double offset = 0.0, double amplitude = 300.0) {
+  ChannelSet cs;
+  cs.n_frames = frames;
+  cs.n_channels = channels;
+  cs.rate_hz = 100;
+  cs.x.resize(frames * channels);
+  cs.valid.assign(frames * channels, 1);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (std::size_t c = 0; c < channels; ++c) {
+    const double f1 = 0.3 + 0.1 * static_cast<double>(c), f2 = 1.7 + 0.05 * static_cast<double>(c);
+    for (std::size_t f = 0; f < frames; ++f) {
+      const double t = static_cast<double>(f) / cs.rate_hz;
+      cs.x[c * frames + f] = offset + amplitude * std::sin(2 * M_PI * f1 * t) +
+                             0.2 * amplitude * std::sin(2 * M_PI * f2 * t + 1.0) + noise_mm * noise(rng);
+      if (u(rng) < gap_fraction) {
+        cs.valid[c * frames + f] = 0;
+        cs.x[c * frames + f] = std::nan("");
+      }
+    }
+  }
+  return cs;
+}
+
+double max_valid_error(const ChannelSet& cs, const std::vector<double>& d) {
+  double worst = 0;
+  for (std::size_t i = 0; i < cs.x.size(); ++i)
+    if (cs.valid[i]) worst = std::max(worst, std::fabs(d[i] - cs.x[i]));
+  return worst;
+}
+
+void expect_bound(const ChannelSet& cs, double bound) {
+  EncodeOptions o;
+  o.target = {TargetKind::max_abs_error, bound};
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok()) << enc.error().message;
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok()) << dec.error().message;
+  EXPECT_LE(max_valid_error(cs, *dec), bound);
+  for (double e : enc->max_abs_error) EXPECT_LE(e, bound);
+}
+
+TEST(MocarcDct, BoundHoldsOnSmoothNoisyGappy) {
+  for (double bound : {0.1, 0.5, 1.0}) {
+    expect_bound(make_channels(5000, 6, 0.0, 0.0), bound);
+    expect_bound(make_channels(3000, 6, 0.3, 0.0, 2), bound);
+    expect_bound(make_channels(4500, 6, 0.2, 0.1, 3), bound);
+    expect_bound(make_channels(700, 3, 2.0, 0.5, 4), bound);  // very noisy, half gaps
+  }
+}
+
+TEST(MocarcDct, BoundHoldsOnEdgeCases) {
+  ChannelSet constant = make_channels(1000, 3, 0, 0);
+  for (double& v : constant.x) v = 1234.5;
+  expect_bound(constant, 0.5);
+  expect_bound(make_channels(1, 3, 0.1, 0), 0.5);          // single frame
+  expect_bound(make_channels(2, 3, 0.1, 0), 0.5);          // two frames
+  expect_bound(make_channels(2049, 3, 0.1, 0), 0.5);       // one frame into a second block
+  ChannelSet all_gap = make_channels(3000, 3, 0.1, 1.1);  // no valid sample at all
+  expect_bound(all_gap, 0.5);
+  expect_bound(make_channels(1500, 3, 0.1, 0, 5, 1.0e6, 1.0e5), 0.5);  // huge values
+  expect_bound(make_channels(1500, 3, 1e-6, 0, 6, 0.0, 1e-3), 1e-5);   // tiny values and bound
+  ChannelSet empty;
+  EncodeOptions o;
+  auto enc = dct_scheme().encode(empty, o);
+  ASSERT_TRUE(enc.ok());
+}
+
+TEST(MocarcDct, RejectsBoundsBelowPrecision) {
+  ChannelSet cs = make_channels(100, 3, 0.1, 0, 7, 1.0e12, 1.0);
+  EncodeOptions o;
+  o.target = {TargetKind::max_abs_error, 1e-9};
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_FALSE(enc.ok());
+  EXPECT_EQ(enc.error().kind, ErrorKind::input);
+}
+
+TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
+  const ChannelSet cs = make_channels(5000, 9, 0.2, 0.05, 8);
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  auto full = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(full.ok());
+  const EncodedLayout& L = enc->layout;
+  std::size_t fetched = 0;
+  SegmentFetcher fetch = [&](std::size_t c, std::size_t b) -> Result<std::vector<std::uint8_t>> {
+    ++fetched;
+    return enc->segments[c * L.n_blocks + b];
+  };
+  for (auto [f0, f1] : {std::pair<std::size_t, std::size_t>{0, 5000}, {100, 200}, {2040, 2060}, {4095, 5000}, {4999, 5000}}) {
+    DecodeRequest req;
+    req.channels = {7, 2, 4};
+    req.frame_begin = f0;
+    req.frame_end = f1;
+    std::vector<double> out(req.channels.size() * (f1 - f0));
+    fetched = 0;
+    ASSERT_TRUE(dct_scheme().decode(L, fetch, req, out).ok());
+    const auto [b0, b1] = dct_scheme().blocks_needed(L, f0, f1);
+    EXPECT_EQ(fetched, req.channels.size() * (b1 - b0 + 1));  // reads only what it needs
+    for (std::size_t i = 0; i < req.channels.size(); ++i)
+      for (std::size_t f = f0; f < f1; ++f)
+        ASSERT_EQ(out[i * (f1 - f0) + (f - f0)], (*full)[req.channels[i] * cs.n_frames + f]);
+  }
+}
+
+TEST(MocarcDct, DamagedSegmentsAreErrors) {
+  const ChannelSet cs = make_channels(3000, 3, 0.2, 0.0, 9);
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  std::mt19937 rng(11);
+  std::size_t detected = 0, trials = 0;
+  for (std::size_t s = 0; s < enc->segments.size(); ++s) {
+    const std::vector<std::uint8_t> good = enc->segments[s];
+    // Every truncation is an error.
+    for (std::size_t len = 0; len < good.size(); ++len) {
+      EncodedSet bad = *enc;
+      bad.segments[s].resize(len);
+      auto d = decode_all(dct_scheme(), bad);
+      ASSERT_FALSE(d.ok()) << "truncated to " << len;
+      EXPECT_EQ(d.error().kind, ErrorKind::verification);
+    }
+    // Bit flips never crash; almost all are detected (the coder must end with code == 0, spec §5.1).
+    for (int t = 0; t < 300; ++t) {
+      EncodedSet bad = *enc;
+      std::uniform_int_distribution<std::size_t> pos(0, good.size() * 8 - 1);
+      const std::size_t p = pos(rng);
+      bad.segments[s][p / 8] ^= static_cast<std::uint8_t>(1u << (p % 8));
+      auto d = decode_all(dct_scheme(), bad);
+      ++trials;
+      if (!d.ok()) ++detected;
+    }
+    // Extra bytes are an error.
+    EncodedSet bad = *enc;
+    bad.segments[s].push_back(0);
+    EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());
+  }
+  EXPECT_GE(static_cast<double>(detected), 0.95 * static_cast<double>(trials));
+}
+
+TEST(MocarcDct, RejectsBadLayouts) {
+  const ChannelSet cs = make_channels(100, 3, 0.2, 0.0, 10);
+  EncodeOptions o;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  EncodedSet bad = *enc;
+  bad.layout.params = {{"version", std::int64_t{1}}};
+  EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());
+  bad = *enc;
+  bad.layout.params = {{"version", std::int64_t{99}}, {"bound", 0.5}};
+  EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());
+  bad = *enc;
+  bad.layout.block_frames = 0;
+  EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());
+}
+
+TEST(MocarcDct, ErrorRateTargetHolds) {
+  const ChannelSet cs = make_channels(3000, 6, 0.3, 0.02, 12, 800.0, 300.0);
+  for (double rate : {1e-3, 1e-4}) {
+    EncodeOptions o;
+    o.target = {TargetKind::max_error_rate, rate};
+    auto enc = dct_scheme().encode(cs, o);
+    ASSERT_TRUE(enc.ok()) << enc.error().message;
+    auto dec = decode_all(dct_scheme(), *enc);
+    ASSERT_TRUE(dec.ok());
+    const ChannelErrors e = measure_errors(cs, *dec);
+    for (double r : e.error_rate) EXPECT_LE(r, rate);
+  }
+}
+
+TEST(MocarcDct, DecodeIsDeterministic) {
+  const ChannelSet cs = make_channels(4000, 3, 0.2, 0.0, 13);
+  EncodeOptions o;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  o.threads = 2;
+  auto enc2 = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc2.ok());
+  EXPECT_EQ(enc->segments, enc2->segments);
+  auto a = decode_all(dct_scheme(), *enc), b = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(*a, *b);
+}
+
+// Dumps segments and the C++ decode, then runs tests/python/check_mocarc_dct.py (spec/reference_decoder).
+TEST(MocarcDct, PythonReferenceDecoderAgrees) {
+  if (std::system("/usr/bin/python3 -c 'import numpy' >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "/usr/bin/python3 with numpy is absent: skipping the reference-decoder check";
+  test::TempDir dir;
+  ChannelSet cs = make_channels(4500, 6, 0.3, 0.05, 14, 500.0);
+  for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[5 * cs.n_frames + f] = 0;  // an all-gap channel
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok());
+  const EncodedLayout& L = enc->layout;
+  {
+    std::ofstream meta(dir.file("meta.txt"));
+    meta.precision(17);
+    meta << "bound " << std::get<double>(L.params[1].second) << "\n"
+         << "n_frames " << L.n_frames << "\nn_channels " << L.n_channels << "\nblock_frames " << L.block_frames
+         << "\nn_blocks " << L.n_blocks << "\n";
+    for (std::size_t i = 0; i < enc->segments.size(); ++i) {
+      std::ofstream seg(dir.file("seg_" + std::to_string(i) + ".bin"), std::ios::binary);
+      seg.write(reinterpret_cast<const char*>(enc->segments[i].data()), static_cast<std::streamsize>(enc->segments[i].size()));
+    }
+    std::ofstream exp(dir.file("expected.f64"), std::ios::binary);
+    exp.write(reinterpret_cast<const char*>(dec->data()), static_cast<std::streamsize>(dec->size() * sizeof(double)));
+  }
+  const std::string cmd = std::string("/usr/bin/python3 ") + MOCARC_SOURCE_DIR + "/tests/python/check_mocarc_dct.py " +
+                          dir.path().string();
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+}
+
+}  // namespace
+}  // namespace mocarc
