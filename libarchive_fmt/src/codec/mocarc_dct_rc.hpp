@@ -46,7 +46,7 @@ class RangeEncoder {
       shift_low();
     }
   }
-  // Equiprobable bits, most significant first (spec §5.3).
+  // Equiprobable bits, most significant first (spec §5.1).
   void encode_direct(std::uint64_t value, unsigned n_bits) {
     while (n_bits > 0) {
       --n_bits;
