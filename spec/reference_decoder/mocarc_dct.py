@@ -197,6 +197,19 @@ def idct(coef):
     return coef @ basis
 
 
+def transform_length(n):
+    """spec §7.1: the smallest 2^a 3^b 5^c >= n."""
+    m = max(n, 1)
+    while True:
+        r = m
+        for f in (2, 3, 5):
+            while r % f == 0:
+                r //= f
+        if r == 1:
+            return m
+        m += 1
+
+
 def decode_segment(data, n, bound):
     """Decodes one segment of a block of n frames (spec §3-§7). Returns float64[n]."""
     data = bytes(data)
@@ -213,8 +226,9 @@ def decode_segment(data, n, bound):
     step = seg_bound * 2.0 ** ((step_code - STEP_CODE_BIAS) / 16.0)       # spec §3
     probs = list(INIT_PROBS)
     rc = RangeDecoder(data[2:])
-    K = _gamma(rc, probs, OFFSET["count"]) - 1                            # spec §6.2
-    if K > n:
+    N = transform_length(n)
+    K = _gamma(rc, probs, OFFSET["count"]) - 1                            # spec §4
+    if K > N:
         raise ValueError("coefficient count out of range")
     q = [0] * K
     if K >= 1:
@@ -256,9 +270,9 @@ def decode_segment(data, n, bound):
         nxt = frame + 1
     if not rc.finished_cleanly():
         raise ValueError("segment is damaged (range coder did not end cleanly)")
-    coef = np.zeros(n)
+    coef = np.zeros(N)
     coef[:K] = np.array(q, dtype=np.float64) * step                       # spec §7
-    x = idct(coef)
+    x = idct(coef)[:n]
     for frame, v in corrections:
         x[frame] += 2.0 * seg_bound * v
     return x

@@ -64,11 +64,14 @@ void encode_block(std::span<const double> x, std::span<const std::uint8_t> valid
   s.step_code = step_code;
   const double bound = segment_bound(base_bound, bound_shift);
   const double step = segment_step(bound, step_code);
-  std::vector<double> coef(n), rec(n);
-  forward_dct(x, coef);
+  // spec §7.1: the transform runs over N >= n values; frames n..N-1 continue the last value (discarded).
+  const std::size_t N = transform_length(n);
+  std::vector<double> xp(x.begin(), x.end()), coef(N), rec(N);
+  xp.resize(N, x[n - 1]);
+  forward_dct(xp, coef);
   std::size_t K = 0;
-  s.coefficients.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
+  s.coefficients.resize(N);
+  for (std::size_t k = 0; k < N; ++k) {
     const double t = std::fabs(coef[k]) / step + (k == 0 ? 0.5 : 0.5 - kDeadzone);
     const double m = std::floor(std::min(t, 4.0e18));
     const std::int64_t q = static_cast<std::int64_t>(m);
@@ -262,7 +265,7 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
   if (out.size() < req.channels.size() * len) return usage_error("mocarc-dct: output buffer is too small");
   if (len == 0) return {};
   const auto [b0, b1] = blocks_needed(L, req.frame_begin, req.frame_end);
-  std::vector<double> block(L.block_frames);
+  std::vector<double> block(transform_length(L.block_frames));
   for (std::size_t i = 0; i < req.channels.size(); ++i) {
     const std::size_t c = req.channels[i];
     if (c >= L.n_channels) return usage_error("mocarc-dct: channel " + std::to_string(c) + " does not exist");
@@ -270,6 +273,7 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
       const std::size_t f0 = b * L.block_frames, f1 = std::min(L.n_frames, f0 + L.block_frames);
       auto bytes = fetch(c, b);
       if (!bytes) return bytes.error();
+      if (block.size() < transform_length(f1 - f0)) block.resize(transform_length(f1 - f0));
       Status st = decode_block(*bytes, chk->base_bound, f1 - f0, block);
       if (!st) {
         return verification_error("mocarc-dct: segment (channel " + std::to_string(c) + ", block " +

@@ -74,7 +74,7 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
 // Parses a segment for a block of n frames. all_gap is set for a block without valid samples.
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap);
 
-// spec §7: x = IDCT(q * step) + 2 * bound * correction, for n frames. The one reconstruction routine:
+// spec §7: x = IDCT(q * step) + 2 * bound * correction; N = transform_length(n) values, out.size() >= N. The one reconstruction routine:
 // the encoder measures its error through it (via decode_block), the decoder uses it.
 void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std::span<double> out);
 Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std::size_t n, std::span<double> out);
@@ -82,6 +82,10 @@ Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std:
 // Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
 void forward_dct(std::span<const double> x, std::span<double> coef);
 void inverse_dct(std::span<const double> coef, std::span<double> x);
+
+// spec §7.1: the DCT length of a block of n frames: the smallest 2^a 3^b 5^c >= n (FFTW is fast there; a
+// prime-length last block was measured to cost more than the whole rest of a decode).
+std::size_t transform_length(std::size_t n);
 
 double segment_bound(double base_bound, unsigned bound_shift);  // spec §3
 double segment_step(double bound, unsigned step_code);          // spec §3

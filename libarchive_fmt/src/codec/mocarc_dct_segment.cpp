@@ -16,6 +16,15 @@ void Models::reset() {
   std::memcpy(static_cast<void*>(this), kInitProbs, sizeof(kInitProbs));
 }
 
+std::size_t transform_length(std::size_t n) {
+  for (std::size_t m = std::max<std::size_t>(n, 1);; ++m) {
+    std::size_t r = m;
+    for (std::size_t f : {2u, 3u, 5u})
+      while (r % f == 0) r /= f;
+    if (r == 1) return m;
+  }
+}
+
 double segment_bound(double base_bound, unsigned bound_shift) {
   return base_bound * std::exp2(-static_cast<double>(bound_shift) / 8.0);
 }
@@ -125,7 +134,8 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   m.reset();
   RangeDecoder rc(bytes.data() + 2, bytes.size() - 2);
   std::uint64_t v = 0;
-  if (!get_gamma(rc, m.count, v) || v - 1 > n)
+  const std::size_t N = transform_length(n);
+  if (!get_gamma(rc, m.count, v) || v - 1 > N)
     return verification_error("mocarc-dct segment: coefficient count out of range");
   const std::size_t K = static_cast<std::size_t>(v - 1);
   s.coefficients.resize(K);
@@ -191,10 +201,11 @@ void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std:
   // spec §7: x = IDCT(q * step) + (2 * bound) * c, every product and sum in IEEE double.
   const double bound = segment_bound(base_bound, s.bound_shift);
   const double step = segment_step(bound, s.step_code);
-  std::vector<double> coef(n, 0.0);
-  for (std::size_t k = 0; k < s.coefficients.size() && k < n; ++k)
+  const std::size_t N = transform_length(n);
+  std::vector<double> coef(N, 0.0);
+  for (std::size_t k = 0; k < s.coefficients.size() && k < N; ++k)
     coef[k] = static_cast<double>(s.coefficients[k]) * step;
-  inverse_dct(coef, out.first(n));
+  inverse_dct(coef, out.first(N));
   const double corr_step = 2.0 * bound;
   for (const auto& [frame, v] : s.corrections)
     if (frame < n) out[frame] += corr_step * static_cast<double>(v);
