@@ -3,6 +3,3 @@ find_package(zfp CONFIG REQUIRED)  # Debian libzfp-dev: /usr/lib/x86_64-linux-gn
 add_executable(mocarc_bench mocarc_bench.cpp)
 target_link_libraries(mocarc_bench PRIVATE mocarc::archive_fmt zfp::zfp zstd::libzstd_shared mocarc_warnings)
 target_compile_definitions(mocarc_bench PRIVATE MOCARC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-# Until the TRC/CSV/C3D readers and study-fft are merged, read_recording() and study_fft_scheme() have no
-# definition, so the benchmark cannot link yet: build it on request only (cmake --build build -t mocarc_bench).
-set_target_properties(mocarc_bench PROPERTIES EXCLUDE_FROM_ALL ON)

@@ -360,16 +360,16 @@ TEST(StudyFft, TinyBoundUsesFloat64AndImpossibleTargetFailsCleanly) {
   ASSERT_TRUE(set32.ok());
   EXPECT_GT(set->segments[0].size(), set32->segments[0].size());
 
-  // Study eq. 2 divides by the coordinate: a valid coordinate of exactly 0 can never be met.
+  // Study eq. 2 is undefined at a coordinate of exactly 0: that sample is left out of the rate, and the
+  // rest of the channel still meets it.
   ChannelSet zero = make_set(500, 1, Sig::sine, 4);
   zero.x[100] = 0.0;
   EncodeOptions r;
   r.window = 128;
   r.target = {TargetKind::max_error_rate, 0.1};
-  auto bad = scheme().encode(zero, r);
-  ASSERT_FALSE(bad.ok());
-  EXPECT_EQ(bad.error().kind, ErrorKind::input);
-  EXPECT_NE(bad.error().message.find("cannot meet"), std::string::npos) << bad.error().message;
+  auto with_zero = scheme().encode(zero, r);
+  ASSERT_TRUE(with_zero.ok()) << with_zero.error().message;
+  EXPECT_LE(with_zero->error_rate[0], 0.1);
 
   EncodeOptions u;
   u.window = 128;

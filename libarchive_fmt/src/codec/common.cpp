@@ -61,8 +61,10 @@ ChannelErrors measure_errors(const ChannelSet& channels, std::span<const double>
       const double x = channels.value(c, f), d = decoded[c * channels.n_frames + f];
       const double err = std::fabs(d - x);
       worst = std::max(worst, std::isfinite(err) ? err : INFINITY);
-      // Study eq. 2 divides by the coordinate; a coordinate of exactly 0 with an error counts as infinite.
-      sum_rate += (x != 0) ? err / std::fabs(x) : (err == 0 ? 0.0 : INFINITY);
+      // Study eq. 2 divides by the coordinate: it is undefined where the coordinate is exactly 0, and such
+      // samples are left out of the mean (spec/FORMAT.md §3.6).
+      if (x == 0) continue;
+      sum_rate += err / std::fabs(x);
       ++n;
     }
     e.max_abs_error[c] = worst;

@@ -171,7 +171,9 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
       const double v = cs.value(c, f);
       if (!std::isfinite(v)) return input_error("mocarc-dct: channel " + std::to_string(c) + " has a non-finite valid value");
       max_abs[c] = std::max(max_abs[c], std::fabs(v));
-      mean_inv[c] += (v != 0) ? 1.0 / std::fabs(v) : INFINITY;
+      // Eq. 2 leaves out coordinates of exactly 0, where it is undefined (spec/FORMAT.md §3.6).
+      if (v == 0) continue;
+      mean_inv[c] += 1.0 / std::fabs(v);
       ++nv;
     }
     if (nv) mean_inv[c] /= static_cast<double>(nv);
@@ -184,9 +186,6 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
       b = target;
     } else {
       // |e| <= b everywhere  =>  mean(|e| / |x|) <= b * mean(1/|x|) (study eq. 2): a bound that always holds.
-      if (!std::isfinite(mean_inv[c]))
-        return input_error("mocarc-dct: channel " + std::to_string(c) +
-                           " has a coordinate of exactly 0, so its error rate (study eq. 2) cannot be bounded");
       b = mean_inv[c] > 0 ? target / mean_inv[c] * (1.0 - 0x1p-20) : target;
     }
     chan_bound[c] = b - max_abs[c] * 0x1p-23 - 1e-9;

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <map>
 #include <mutex>
+
+#include "core/fftw_planner.hpp"
 #include <utility>
 
 #include "codec/mocarc_dct_format.hpp"
@@ -30,16 +32,12 @@ struct AlignedBuffer {
   }
 };
 
-std::mutex& planner_mutex() {
-  static std::mutex m;
-  return m;
-}
 
 // Plans are kept for the life of the process, one per (length, kind); they are made on fftw_malloc'ed
 // buffers so that executing them on other fftw_malloc'ed buffers meets FFTW's alignment rule.
 fftw_plan get_plan(std::size_t n, fftw_r2r_kind kind) {
   static std::map<std::pair<std::size_t, int>, fftw_plan> plans;
-  std::lock_guard<std::mutex> lock(planner_mutex());
+  std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
   const auto key = std::make_pair(n, static_cast<int>(kind));
   auto it = plans.find(key);
   if (it != plans.end()) return it->second;

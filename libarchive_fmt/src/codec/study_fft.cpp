@@ -19,13 +19,9 @@
 
 #include "codec/schemes.hpp"
 #include "codec/study_fft.hpp"
+#include "core/fftw_planner.hpp"
 
 namespace mocarc::detail {
-
-std::mutex& fftw_planner_mutex() {
-  static std::mutex m;
-  return m;
-}
 
 namespace {
 
@@ -405,7 +401,9 @@ Result<std::vector<WindowCode>> encode_channel(const ChannelJob& job, std::size_
       wnorm[t] = job.blend->taper(j, t) / (*job.den)[s + t];
       if (cs.is_valid(c, s + t)) {
         ++n_valid;
-        wsum += wnorm[t];
+        // Eq. 2 is undefined where the coordinate is exactly 0: such samples are left out of the rate
+        // (spec/FORMAT.md §3.6), so they are left out of its weight too.
+        if (cs.value(c, s + t) != 0) wsum += wnorm[t];
       }
     }
     if (n_valid == 0) continue;  // nothing to guarantee: k = 0
@@ -439,7 +437,7 @@ Result<std::vector<WindowCode>> encode_channel(const ChannelJob& job, std::size_
         if (!rate) {
           if (!(e <= bound)) return false;
         } else {
-          acc += wnorm[t] * ((x != 0) ? e / std::fabs(x) : (e == 0 ? 0.0 : INFINITY));
+          if (x != 0) acc += wnorm[t] * e / std::fabs(x);
         }
       }
       return !rate || acc <= bound * wsum;

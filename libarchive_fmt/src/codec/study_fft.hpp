@@ -11,9 +11,6 @@
 
 namespace mocarc::detail {
 
-// FFTW's planner is not thread-safe (FFTW manual, "Thread safety"); every plan created in the library must be
-// created while holding this mutex. Executing an existing plan on new arrays is thread-safe.
-std::mutex& fftw_planner_mutex();
 
 // Where the windows of a series lie (spec/CODEC-study-fft.md "Window placement").
 struct StudyFftGeometry {

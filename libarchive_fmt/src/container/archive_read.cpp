@@ -221,12 +221,19 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     h5::Handle g(H5Gopen2(f, format::kAttachmentsGroup, H5P_DEFAULT));
     H5G_info_t gi;
     if (H5Gget_info(g.get(), &gi) < 0 || gi.nlinks > 10000) return impl->fail("/attachments cannot be listed");
+    std::vector<std::pair<std::int64_t, std::string>> order;
     for (hsize_t i = 0; i < gi.nlinks; ++i) {
       char name[1024];
       if (H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0)
         return impl->fail("/attachments cannot be listed");
-      S.attachment_names.emplace_back(name);
+      h5::Handle d(H5Dopen2(g.get(), name, H5P_DEFAULT));
+      if (!d.valid()) return impl->fail(std::string("/attachments/") + name + " is not a dataset");
+      auto idx = h5::read_int_attr(d.get(), "index");
+      if (!idx) return impl->fail(std::string("/attachments/") + name + ": " + idx.error().message);
+      order.emplace_back(*idx, name);
     }
+    std::sort(order.begin(), order.end());
+    for (auto& [i, name] : order) S.attachment_names.push_back(std::move(name));
   }
   // Codec.
   if (!h5::exists(f, format::kCodecGroup)) return impl->fail("the /codec group is missing");

@@ -107,7 +107,8 @@ Status write_attachments(hid_t file, const std::vector<Attachment>& attachments)
   if (attachments.empty()) return {};
   auto g = make_group(file, format::kAttachmentsGroup);
   if (!g) return g.error();
-  for (const auto& a : attachments) {
+  for (std::size_t idx = 0; idx < attachments.size(); ++idx) {
+    const Attachment& a = attachments[idx];
     if (a.name.empty() || a.name.find('/') != std::string::npos || a.name == "." )
       return output_error("attachment name '" + a.name + "' cannot be stored");
     std::vector<std::uint8_t> z(ZSTD_compressBound(a.bytes.size()));
@@ -117,6 +118,7 @@ Status write_attachments(hid_t file, const std::vector<Attachment>& attachments)
     const std::string path = a.name;
     MOCARC_TRY(h5::write_numeric_dataset(g->get(), path.c_str(), H5T_NATIVE_UINT8, {z.size()}, z.data(), 1));
     h5::Handle d(H5Dopen2(g->get(), path.c_str(), H5P_DEFAULT));
+    MOCARC_TRY(h5::write_uint_attr(d.get(), "index", idx));  // the source's order (spec §3.4)
     MOCARC_TRY(h5::write_string_attr(d.get(), "description", a.description));
     MOCARC_TRY(h5::write_string_attr(d.get(), "encoding", "zstd"));
     MOCARC_TRY(h5::write_uint_attr(d.get(), "raw_size", a.bytes.size()));

@@ -25,7 +25,7 @@ Comparison compare_recordings(const Recording& original, const Recording& decode
   const double mm = millimetres_per_unit(original.units);
   const double mm_decoded = millimetres_per_unit(decoded.units);
   c.per_marker.resize(nm);
-  std::vector<std::size_t> counts(nm, 0);
+  std::vector<std::size_t> counts(nm * 3, 0);
   for (std::size_t f = 0; f < original.n_frames; ++f)
     for (std::size_t m = 0; m < nm; ++m) {
       const bool vo = original.is_valid(f, m), vd = decoded.is_valid(f, m);
@@ -36,20 +36,23 @@ Comparison compare_recordings(const Recording& original, const Recording& decode
         continue;
       }
       if (!vo) continue;
-      ++counts[m];
       for (int a = 0; a < 3; ++a) {
         // Compare in mm so that an original in metres and an output in mm agree.
         const double x = original.at(f, m, a) * mm, d = decoded.at(f, m, a) * mm_decoded;
         const double err = std::fabs(d - x);
         MarkerErrors& e = c.per_marker[m];
         e.max_abs_error_mm[a] = std::max(e.max_abs_error_mm[a], std::isfinite(err) ? err : INFINITY);
-        e.error_rate[a] += x != 0 ? err / std::fabs(x) : (err == 0 ? 0 : INFINITY);
+        // Eq. 2, leaving out coordinates of exactly 0 where it is undefined (spec/FORMAT.md §3.6).
+        if (x != 0) {
+          e.error_rate[a] += err / std::fabs(x);
+          ++counts[m * 3 + a];
+        }
       }
     }
   for (std::size_t m = 0; m < nm; ++m)
     for (int a = 0; a < 3; ++a) {
       MarkerErrors& e = c.per_marker[m];
-      if (counts[m]) e.error_rate[a] /= static_cast<double>(counts[m]);
+      if (counts[m * 3 + a]) e.error_rate[a] /= static_cast<double>(counts[m * 3 + a]);
       c.max_abs_error_mm = std::max(c.max_abs_error_mm, e.max_abs_error_mm[a]);
       c.max_error_rate = std::max(c.max_error_rate, e.error_rate[a]);
     }

@@ -1,6 +1,10 @@
 // report_data.cpp: the numbers behind the report's pictures (see report_data.hpp).
 #include "report/report_data.hpp"
 
+#include <mutex>
+
+#include "core/fftw_planner.hpp"
+
 #include <fftw3.h>
 
 #include <algorithm>
@@ -98,9 +102,16 @@ Spectrum channel_spectrum(const Recording& rec, std::size_t marker, int axis, st
   std::unique_ptr<fftw_complex, decltype(&fftw_free)> out(fftw_alloc_complex(n_out), &fftw_free);
   for (std::size_t f = 0; f < n; ++f) in.get()[f] = rec.is_valid(f, marker) ? rec.at(f, marker, axis) - mean : 0.0;
   // FFTW's planner is not thread-safe; ESTIMATE keeps planning cheap and does not touch the input.
-  fftw_plan plan = fftw_plan_dft_r2c_1d(static_cast<int>(n), in.get(), out.get(), FFTW_ESTIMATE);
+  fftw_plan plan = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    plan = fftw_plan_dft_r2c_1d(static_cast<int>(n), in.get(), out.get(), FFTW_ESTIMATE);
+  }
   fftw_execute(plan);
-  fftw_destroy_plan(plan);
+  {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    fftw_destroy_plan(plan);
+  }
 
   s.freq_hz.assign(nb, 0.0);
   s.power.assign(nb, 0.0);
