@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
-bash scripts/build.sh
+bash scripts/build.sh --target mocarc
 mkdir -p out
 set -x
 build/bin/mocarc pack samples/cmu_85_02_dance.c3d -o out/dance.mocarc --max-error 0.5 --force \

@@ -202,11 +202,14 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
       return impl->fail("/recording/gaps has a row outside the recording");
     S.n_gap_samples = static_cast<std::uint64_t>(std::count(impl->valid.begin(), impl->valid.end(), 0));
     if (H5Lexists(r, "properties", H5P_DEFAULT) > 0) {
-      hsize_t cols = 0;
-      auto props = need(h5::read_string_dataset(r, "properties", &cols), "/recording/properties");
-      if (!props) return props.error();
-      if (cols != 2) return impl->fail("/recording/properties does not have 2 columns");
-      for (std::size_t i = 0; i + 1 < props->size(); i += 2) S.properties.emplace_back((*props)[i], (*props)[i + 1]);
+      h5::Handle pg(H5Gopen2(r, "properties", H5P_DEFAULT));
+      if (!pg.valid()) return impl->fail("/recording/properties is not a group");
+      auto attrs = need(h5::read_all_attrs(pg.get()), "/recording/properties");
+      if (!attrs) return attrs.error();
+      for (auto& [k, v] : *attrs) {
+        if (v.kind != h5::AttrValue::Kind::string) return impl->fail("/recording/properties/" + k + " is not text");
+        S.properties.emplace_back(k, v.s);
+      }
     }
     auto events = need(read_events(r), "/recording/events");
     if (!events) return events.error();

@@ -60,7 +60,9 @@ Status write_payload(hid_t codec, const std::vector<std::uint8_t>& payload) {
   const hsize_t n = payload.size();
   h5::Handle space(H5Screate_simple(1, &n, nullptr));
   h5::Handle dcpl = h5::object_create_plist(H5P_DATASET_CREATE);
-  const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, format::kPayloadChunkBytes));
+  // Chunks of at most kPayloadChunkBytes, all nearly the same size, so the last one is not mostly empty.
+  const hsize_t n_chunks = std::max<hsize_t>(1, (n + format::kPayloadChunkBytes - 1) / format::kPayloadChunkBytes);
+  const hsize_t chunk = std::max<hsize_t>(1, (n + n_chunks - 1) / n_chunks);
   H5Pset_chunk(dcpl.get(), 1, &chunk);
   H5Pset_fletcher32(dcpl.get());
   h5::Handle d(H5Dcreate2(codec, "payload", H5T_NATIVE_UINT8, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
@@ -173,12 +175,14 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     const std::vector<std::uint32_t> gaps = layout::gap_intervals(rec);
     MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
     if (!rec.properties.empty()) {
-      std::vector<std::string> flat;
+      // One text attribute per property, in order: each only as long as its value (spec §3.3).
+      auto pg = make_group(file, format::kProperties);
+      if (!pg) return pg.error();
       for (const auto& [k, v] : rec.properties) {
-        flat.push_back(k);
-        flat.push_back(v);
+        if (k.empty() || H5Aexists(pg->get(), k.c_str()) > 0)
+          return output_error("property '" + k + "' is empty or repeated");
+        MOCARC_TRY(h5::write_string_attr(pg->get(), k.c_str(), v));
       }
-      MOCARC_TRY(h5::write_string_dataset(r, "properties", flat, 2));
     }
     MOCARC_TRY(write_events(r, rec.events));
     if (!rec.warnings.empty()) MOCARC_TRY(h5::write_string_dataset(r, "warnings", rec.warnings));
@@ -210,7 +214,13 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     std::vector<std::uint8_t> payload;
     payload.reserve(total);
     for (const auto& s : enc.segments) payload.insert(payload.end(), s.begin(), s.end());
-    MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT64, {index.size()}, index.data(), 8));
+    if (total <= 0xffffffffu) {
+      // uint32 when the payload allows it: half the index bytes (readers accept any integer type, spec §1).
+      std::vector<std::uint32_t> index32(index.begin(), index.end());
+      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT32, {index32.size()}, index32.data(), 4));
+    } else {
+      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT64, {index.size()}, index.data(), 8));
+    }
     MOCARC_TRY(write_payload(c, payload));
     std::vector<double> err_mm(enc.max_abs_error.size());
     for (std::size_t i = 0; i < err_mm.size(); ++i) err_mm[i] = enc.max_abs_error[i] * mm_per_unit;

@@ -72,6 +72,7 @@ Handle fixed_utf8_type(std::size_t bytes) {
 
 Handle object_create_plist(hid_t cls) {
   Handle p(H5Pcreate(cls));
+  if (cls == H5P_DATASET_CREATE) H5Pset_fill_time(p.get(), H5D_FILL_TIME_NEVER);  // every byte is written anyway
   // No access/modification times: identical inputs give identical files (apart from /created), and
   // each object header is 32 bytes smaller.
   H5Pset_obj_track_times(p.get(), false);
