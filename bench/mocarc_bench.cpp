@@ -240,7 +240,7 @@ struct Totals {
 
 void usage() {
   std::printf(
-      "usage: mocarc_bench [--data DIR] [--bounds 0.1,0.5,1.0] [--repeat N] [--only SUBSTRING]\n"
+      "usage: mocarc_bench [--data DIR] [--bounds 0.1,0.5,1.0] [--repeat N] [--only SUBSTRING] [--methods a,b]\n"
       "Prints Markdown tables of codec bytes, error and speed on the dance recordings in DIR\n"
       "(default: ../shared/data beside the source tree).\n");
 }
@@ -251,12 +251,13 @@ int main(int argc, char** argv) {
   std::string data = MOCARC_SHARED_DATA_DIR;
   std::vector<double> bounds = {0.1, 0.5, 1.0};
   int repeat = 3;
-  std::string only;
+  std::string only, only_methods;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--data" && i + 1 < argc) data = argv[++i];
     else if (a == "--repeat" && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
     else if (a == "--only" && i + 1 < argc) only = argv[++i];
+    else if (a == "--methods" && i + 1 < argc) only_methods = "," + std::string(argv[++i]) + ",";
     else if (a == "--bounds" && i + 1 < argc) {
       bounds.clear();
       std::string s = argv[++i];
@@ -286,6 +287,8 @@ int main(int argc, char** argv) {
   methods.emplace_back("zfp-acc-1d", [](const ChannelSet& cs, double b, double& e, double& d) { return run_zfp(cs, b, 1, e, d); });
   methods.emplace_back("zfp-acc-2d", [](const ChannelSet& cs, double b, double& e, double& d) { return run_zfp(cs, b, 2, e, d); });
   methods.emplace_back("zstd19-float32", run_zstd_float32);
+  if (!only_methods.empty())
+    std::erase_if(methods, [&](const auto& m) { return only_methods.find("," + m.first + ",") == std::string::npos; });
 
   std::map<std::pair<std::string, double>, Totals> totals;
   std::printf("Codec bytes only (the HDF5 container adds a fixed few KB per file, see `mocarc inspect`).\n"

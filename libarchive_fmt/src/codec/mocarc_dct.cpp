@@ -4,6 +4,7 @@
 // Channels are coded independently (no inter-channel prediction: measured to gain < 0.5 %, see bench/README.md),
 // so decoding a marker subset reads only that marker's segments.
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <thread>
@@ -18,14 +19,56 @@ namespace {
 using namespace dct;
 
 // Encoder choices (not part of the format: any values decode).
-#ifndef MOCARC_DCT_STEP
-#define MOCARC_DCT_STEP 16
-#endif
-constexpr unsigned kStepCodeDefault = kStepCodeBias + MOCARC_DCT_STEP;  // step = 2 * bound: measured best of 1.5/2/2.5/3 x bound
-#ifndef MOCARC_DCT_DZ
-#define MOCARC_DCT_DZ 0.15
-#endif
-constexpr double kDeadzone = MOCARC_DCT_DZ;                          // rounding offset towards zero for k >= 1
+constexpr unsigned kStepCodeDefault = kStepCodeBias + 16;  // step = 2 * bound: measured best of 1.5/2/2.5/3 x bound
+constexpr double kDeadzone = 0.15;                         // rounding offset towards zero for k >= 1 (0.1-0.2 best)
+
+// Cost model of the cutoff choice (choose_cutoff): estimated bits of a quantized coefficient k >= 1 and of one
+// correction. Rough fits to the range coder on the dance files; only the choice of the cutoff depends on them.
+constexpr double kBitsZero = 0.5, kBitsOne = 4.5, kBitsLarger = 6.0;
+constexpr double kCorrBitsFixed = 2.5, kCorrBitsPerLog = 1.0;
+
+// Chooses the cutoff Kmax (coefficients >= Kmax are coded as zero) that minimises the estimated size of a
+// block: coefficient bits below the cutoff + bits of the corrections the dropped and quantized parts cause.
+// The L-infinity bound only needs the decoded curve inside the +-bound tube: isolated small high-frequency
+// coefficients spread over all n frames move no sample far, yet cost several bits each, so cutting them and
+// correcting the few samples that leave the tube is cheaper. The error is modelled as Gaussian with the
+// variance of the dropped energy plus the quantization error (orthonormal DCT: energies add), so
+// P(|e| > bound) = erfc(bound / sqrt(2 var)). Measured over the dance files (0.5 mm): 2.12 -> 2.04 bits per
+// coordinate; an exhaustive search over 7 cutoffs with the real coder reached 2.02 at 7x the encode time.
+std::size_t choose_cutoff(std::span<const double> coef, std::span<const std::int64_t> q, double step, double bound,
+                          std::size_t n) {
+  const std::size_t N = coef.size();
+  thread_local std::vector<double> bits, qerr, tail;
+  bits.assign(N + 1, 0.0);
+  qerr.assign(N + 1, 0.0);
+  tail.assign(N + 1, 0.0);
+  for (std::size_t k = 0; k < N; ++k) {
+    const std::uint64_t a = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);
+    const double b = a == 0 ? kBitsZero : a == 1 ? kBitsOne : kBitsLarger + 2.0 * std::log2(static_cast<double>(a));
+    const double e = std::fabs(coef[k]) - static_cast<double>(a) * step;
+    bits[k + 1] = bits[k] + b;
+    qerr[k + 1] = qerr[k] + e * e;
+  }
+  for (std::size_t k = N; k-- > 0;) tail[k] = tail[k + 1] + coef[k] * coef[k];
+  double best = std::numeric_limits<double>::infinity();
+  std::size_t best_k = N;
+  const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
+  for (std::size_t K = 0;; K += (K < 64 ? 4 : 16)) {
+    K = std::min(K, N);
+    const double var = (qerr[K] + tail[K]) * inv_n;
+    double p = var > 0 ? std::erfc(bound / std::sqrt(2.0 * var)) : 0.0;
+    p = std::max(p, 1e-9);
+    const double per_corr = kCorrBitsFixed + kCorrBitsPerLog * -std::log2(p) +
+                            2.0 * std::max(0.0, std::log2(std::sqrt(var) / (2.0 * bound)));
+    const double cost = bits[K] + nn * p * per_corr;
+    if (cost < best) {
+      best = cost;
+      best_k = K;
+    }
+    if (K == N) break;
+  }
+  return best_k;
+}
 
 // Fills gaps by linear interpolation between valid neighbours (constant before the first / after the last):
 // a smooth fill keeps the DCT spectrum compact; the decoder's values there are discarded (spec §8).
@@ -69,15 +112,17 @@ void encode_block(std::span<const double> x, std::span<const std::uint8_t> valid
   std::vector<double> xp(x.begin(), x.end()), coef(N), rec(N);
   xp.resize(N, x[n - 1]);
   forward_dct(xp, coef);
-  std::size_t K = 0;
   s.coefficients.resize(N);
   for (std::size_t k = 0; k < N; ++k) {
     const double t = std::fabs(coef[k]) / step + (k == 0 ? 0.5 : 0.5 - kDeadzone);
     const double m = std::floor(std::min(t, 4.0e18));
     const std::int64_t q = static_cast<std::int64_t>(m);
     s.coefficients[k] = coef[k] < 0 ? -q : q;
-    if (q != 0) K = k + 1;
   }
+  const std::size_t cutoff = choose_cutoff(coef, s.coefficients, step, bound, n);
+  std::size_t K = 0;
+  for (std::size_t k = 0; k < cutoff; ++k)
+    if (s.coefficients[k] != 0) K = k + 1;
   s.coefficients.resize(K);
   reconstruct(s, base_bound, n, rec);  // the decoder's routine, corrections still empty
   const double corr_step = 2.0 * bound;
@@ -192,7 +237,14 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     if (!(chan_bound[c] > 0) || chan_bound[c] < max_abs[c] * 0x1p-40)
       return input_error("mocarc-dct: the error target is too small for the magnitude of channel " + std::to_string(c));
   }
-  const double base_bound = chan_bound.empty() ? target : *std::max_element(chan_bound.begin(), chan_bound.end());
+  // B: the largest channel bound, unless all channels are within 1 % of the smallest; then the smallest, so that
+  // every segment has shift 0. (With the largest, channels whose float32 margin is a few 1e-4 mm larger got
+  // shift 1, i.e. a 2^(-1/8) = 8 % smaller bound: measured 5 % more bytes at 0.5 mm on the dance files.)
+  double base_bound = target;
+  if (!chan_bound.empty()) {
+    const auto [lo, hi] = std::minmax_element(chan_bound.begin(), chan_bound.end());
+    base_bound = *hi <= *lo * 1.01 ? *lo : *hi;
+  }
   std::vector<ChannelPlan> plans(cs.n_channels);
   for (std::size_t c = 0; c < cs.n_channels; ++c) {
     // spec §3: bound_seg = base * 2^(-shift/8) must not exceed the channel's bound.

@@ -13,10 +13,7 @@
 namespace mocarc::detail::dct {
 
 inline constexpr std::int64_t kFormatVersion = 1;       // spec §2: params "version"
-#ifndef MOCARC_DCT_BLOCK
-#define MOCARC_DCT_BLOCK 2048
-#endif
-inline constexpr std::size_t kDefaultBlockFrames = MOCARC_DCT_BLOCK; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
+inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)

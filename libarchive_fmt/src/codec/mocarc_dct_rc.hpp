@@ -13,25 +13,14 @@ namespace mocarc::detail::dct {
 
 inline constexpr unsigned kProbBits = 11;                      // spec §5.2: probabilities are 11-bit
 inline constexpr std::uint16_t kProbInit = 1u << (kProbBits - 1);  // P(bit = 0) = 1/2 at the start of a segment
-#ifndef MOCARC_DCT_SHIFT
-#define MOCARC_DCT_SHIFT 4
-#endif
-inline constexpr unsigned kAdaptShift = MOCARC_DCT_SHIFT;                     // spec §5.2: p += (2048 - p) >> 4 after a 0
+inline constexpr unsigned kAdaptShift = 4;                     // spec §5.2: p += (2048 - p) >> 4 after a 0
 inline constexpr std::uint32_t kTop = 1u << 24;                // spec §5.1: renormalise below 2^24
-
-#ifdef MOCARC_DCT_TRAIN
-inline thread_local std::uint16_t* train_base = nullptr;
-inline std::uint64_t train_counts[4096];
-#endif
 
 class RangeEncoder {
  public:
   explicit RangeEncoder(std::vector<std::uint8_t>& out) : out_(out) {}
 
   void encode_bit(std::uint16_t& p, unsigned bit) {
-#ifdef MOCARC_DCT_TRAIN
-    if (train_base) train_counts[(&p - train_base) * 2 + bit]++;
-#endif
     const std::uint32_t bound = (range_ >> kProbBits) * p;
     if (bit == 0) {
       range_ = bound;

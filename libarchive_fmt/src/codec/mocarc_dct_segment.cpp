@@ -72,9 +72,6 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
   out.push_back(static_cast<std::uint8_t>(s.step_code));
   Models m;
   m.reset();
-#ifdef MOCARC_DCT_TRAIN
-  train_base = reinterpret_cast<std::uint16_t*>(&m);
-#endif
   RangeEncoder rc(out);
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
