@@ -8,6 +8,7 @@
 #include <fstream>
 #include <random>
 
+#include "codec/mocarc_dct_format.hpp"
 #include "codec/schemes.hpp"
 #include "mocarc/codec.hpp"
 #include "test_support.hpp"
@@ -60,6 +61,33 @@ void expect_bound(const ChannelSet& cs, double bound) {
   ASSERT_TRUE(dec.ok()) << dec.error().message;
   EXPECT_LE(max_valid_error(cs, *dec), bound);
   for (double e : enc->max_abs_error) EXPECT_LE(e, bound);
+}
+
+// spec §7.1: the fast transforms (Makhoul real-FFT path for even N, REDFT for odd N, zero-tail inverse) agree
+// with the defining sums.
+TEST(MocarcDct, TransformsMatchTheDefiningSums) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> g(0.0, 100.0);
+  for (std::size_t N : {1u, 2u, 3u, 4u, 6u, 15u, 16u, 18u, 960u, 2048u}) {
+    std::vector<double> x(N), X(N), y(N), ref(N);
+    for (double& v : x) v = g(rng);
+    detail::dct::forward_dct(x, X);
+    for (std::size_t k = 0; k < N; ++k) {
+      double sum = 0;
+      for (std::size_t t = 0; t < N; ++t) sum += x[t] * std::cos(M_PI * double(k) * (2.0 * double(t) + 1) / (2.0 * double(N)));
+      ref[k] = sum * std::sqrt((k == 0 ? 1.0 : 2.0) / double(N));
+    }
+    for (std::size_t k = 0; k < N; ++k) EXPECT_NEAR(X[k], ref[k], 1e-9 * 100 * double(N)) << "N " << N << " k " << k;
+    detail::dct::inverse_dct(X, y);
+    for (std::size_t t = 0; t < N; ++t) EXPECT_NEAR(y[t], x[t], 1e-9) << "N " << N << " t " << t;
+    // Zero tail: only the first K coefficients are passed.
+    const std::size_t K = (N + 2) / 3;
+    std::vector<double> head(X.begin(), X.begin() + static_cast<std::ptrdiff_t>(K)), full(N, 0.0), a(N), b(N);
+    std::copy(head.begin(), head.end(), full.begin());
+    detail::dct::inverse_dct(head, K, a);
+    detail::dct::inverse_dct(full, b);
+    for (std::size_t t = 0; t < N; ++t) EXPECT_NEAR(a[t], b[t], 1e-9) << "N " << N << " t " << t;
+  }
 }
 
 TEST(MocarcDct, BoundHoldsOnSmoothNoisyGappy) {

@@ -79,6 +79,8 @@ Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std:
 // Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
 void forward_dct(std::span<const double> x, std::span<double> coef);
 void inverse_dct(std::span<const double> coef, std::span<double> x);
+// The same with coef[k] = 0 assumed for k >= n_nonzero (coef may be shorter than x then).
+void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<double> x);
 
 // spec §7.1: the DCT length of a block of n frames: the smallest 2^a 3^b 5^c >= n (FFTW is fast there; a
 // prime-length last block was measured to cost more than the whole rest of a decode).

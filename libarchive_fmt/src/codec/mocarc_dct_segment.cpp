@@ -199,17 +199,18 @@ void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std:
   const double bound = segment_bound(base_bound, s.bound_shift);
   const double step = segment_step(bound, s.step_code);
   const std::size_t N = transform_length(n);
-  std::vector<double> coef(N, 0.0);
-  for (std::size_t k = 0; k < s.coefficients.size() && k < N; ++k)
-    coef[k] = static_cast<double>(s.coefficients[k]) * step;
-  inverse_dct(coef, out.first(N));
+  const std::size_t K = std::min(s.coefficients.size(), N);
+  thread_local std::vector<double> coef;
+  coef.resize(K);
+  for (std::size_t k = 0; k < K; ++k) coef[k] = static_cast<double>(s.coefficients[k]) * step;
+  inverse_dct(coef, K, out.first(N));  // coefficients K..N-1 are zero
   const double corr_step = 2.0 * bound;
   for (const auto& [frame, v] : s.corrections)
     if (frame < n) out[frame] += corr_step * static_cast<double>(v);
 }
 
 Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std::size_t n, std::span<double> out) {
-  SegmentSymbols s;
+  thread_local SegmentSymbols s;  // keeps its capacity between blocks
   bool all_gap = false;
   MOCARC_TRY(read_segment(bytes, n, s, all_gap));
   if (all_gap) {
