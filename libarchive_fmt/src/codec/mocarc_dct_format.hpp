@@ -2,6 +2,7 @@
 // One place for every number of the bitstream; the spec section is named beside each.
 #pragma once
 
+#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -43,8 +44,7 @@ struct Models {
 inline unsigned coefficient_band(std::size_t k) {
   if (k < 4) return static_cast<unsigned>(k - 1);  // 0, 1, 2
   // half-octaves from 4: [4,6) -> 3, [6,8) -> 4, [8,12) -> 5, [12,16) -> 6, ...
-  unsigned l = 0;
-  while ((std::size_t{1} << (l + 1)) <= k) ++l;  // l = floor(log2 k) >= 2
+  const unsigned l = static_cast<unsigned>(std::bit_width(k)) - 1;  // floor(log2 k) >= 2
   const unsigned half = (k >= (std::size_t{3} << (l - 1))) ? 1u : 0u;
   const unsigned b = 3 + 2 * (l - 2) + half;
   return b < kBands ? b : kBands - 1;

@@ -20,7 +20,7 @@ class RangeEncoder {
  public:
   explicit RangeEncoder(std::vector<std::uint8_t>& out) : out_(out) {}
 
-  void encode_bit(std::uint16_t& p, unsigned bit) {
+  [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
     const std::uint32_t bound = (range_ >> kProbBits) * p;
     if (bit == 0) {
       range_ = bound;
@@ -81,7 +81,7 @@ class RangeDecoder {
     for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next_byte();
   }
 
-  unsigned decode_bit(std::uint16_t& p) {
+  [[gnu::always_inline]] unsigned decode_bit(std::uint16_t& p) {
     const std::uint32_t bound = (range_ >> kProbBits) * p;
     unsigned bit;
     if (code_ < bound) {
@@ -100,7 +100,7 @@ class RangeDecoder {
     }
     return bit;
   }
-  std::uint64_t decode_direct(unsigned n_bits) {
+  [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) {
     std::uint64_t v = 0;
     while (n_bits > 0) {
       --n_bits;

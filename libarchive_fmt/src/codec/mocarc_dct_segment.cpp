@@ -1,5 +1,6 @@
 // mocarc-dct segment bitstream: header bytes, binarisation and contexts (spec/CODEC-mocarc-dct.md §3–§7).
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 
@@ -34,14 +35,7 @@ double segment_step(double bound, unsigned step_code) {
 
 namespace {
 
-unsigned bit_length(std::uint64_t v) {
-  unsigned l = 0;
-  while (v) {
-    ++l;
-    v >>= 1;
-  }
-  return l;
-}
+unsigned bit_length(std::uint64_t v) { return static_cast<unsigned>(std::bit_width(v)); }
 
 // spec §5.4: adaptive Elias-gamma code of v >= 1 with prefix models m[0..63].
 void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
@@ -50,7 +44,7 @@ void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
   if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
   rc.encode_direct(v, len - 1);  // the leading 1 is implied
 }
-bool get_gamma(RangeDecoder& rc, std::uint16_t* m, std::uint64_t& v) {
+[[gnu::always_inline]] inline bool get_gamma(RangeDecoder& rc, std::uint16_t* m, std::uint64_t& v) {
   unsigned len = 1;
   while (len < kGammaLen && rc.decode_bit(m[len - 1]) == 1) ++len;
   const std::uint64_t low = rc.decode_direct(len - 1);
