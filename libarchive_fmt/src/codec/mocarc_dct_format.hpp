@@ -2,6 +2,7 @@
 // One place for every number of the bitstream; the spec section is named beside each.
 #pragma once
 
+#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -13,10 +14,7 @@
 namespace mocarc::detail::dct {
 
 inline constexpr std::int64_t kFormatVersion = 1;       // spec §2: params "version"
-#ifndef MOCARC_DCT_BLOCK
-#define MOCARC_DCT_BLOCK 2048
-#endif
-inline constexpr std::size_t kDefaultBlockFrames = MOCARC_DCT_BLOCK; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
+inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)
@@ -46,8 +44,7 @@ struct Models {
 inline unsigned coefficient_band(std::size_t k) {
   if (k < 4) return static_cast<unsigned>(k - 1);  // 0, 1, 2
   // half-octaves from 4: [4,6) -> 3, [6,8) -> 4, [8,12) -> 5, [12,16) -> 6, ...
-  unsigned l = 0;
-  while ((std::size_t{1} << (l + 1)) <= k) ++l;  // l = floor(log2 k) >= 2
+  const unsigned l = static_cast<unsigned>(std::bit_width(k)) - 1;  // floor(log2 k) >= 2
   const unsigned half = (k >= (std::size_t{3} << (l - 1))) ? 1u : 0u;
   const unsigned b = 3 + 2 * (l - 2) + half;
   return b < kBands ? b : kBands - 1;
@@ -82,6 +79,8 @@ Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std:
 // Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
 void forward_dct(std::span<const double> x, std::span<double> coef);
 void inverse_dct(std::span<const double> coef, std::span<double> x);
+// The same with coef[k] = 0 assumed for k >= n_nonzero (coef may be shorter than x then).
+void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<double> x);
 
 // spec §7.1: the DCT length of a block of n frames: the smallest 2^a 3^b 5^c >= n (FFTW is fast there; a
 // prime-length last block was measured to cost more than the whole rest of a decode).

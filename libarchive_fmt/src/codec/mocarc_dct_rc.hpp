@@ -13,25 +13,14 @@ namespace mocarc::detail::dct {
 
 inline constexpr unsigned kProbBits = 11;                      // spec §5.2: probabilities are 11-bit
 inline constexpr std::uint16_t kProbInit = 1u << (kProbBits - 1);  // P(bit = 0) = 1/2 at the start of a segment
-#ifndef MOCARC_DCT_SHIFT
-#define MOCARC_DCT_SHIFT 4
-#endif
-inline constexpr unsigned kAdaptShift = MOCARC_DCT_SHIFT;                     // spec §5.2: p += (2048 - p) >> 4 after a 0
+inline constexpr unsigned kAdaptShift = 4;                     // spec §5.2: p += (2048 - p) >> 4 after a 0
 inline constexpr std::uint32_t kTop = 1u << 24;                // spec §5.1: renormalise below 2^24
-
-#ifdef MOCARC_DCT_TRAIN
-inline thread_local std::uint16_t* train_base = nullptr;
-inline std::uint64_t train_counts[4096];
-#endif
 
 class RangeEncoder {
  public:
   explicit RangeEncoder(std::vector<std::uint8_t>& out) : out_(out) {}
 
-  void encode_bit(std::uint16_t& p, unsigned bit) {
-#ifdef MOCARC_DCT_TRAIN
-    if (train_base) train_counts[(&p - train_base) * 2 + bit]++;
-#endif
+  [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
     const std::uint32_t bound = (range_ >> kProbBits) * p;
     if (bit == 0) {
       range_ = bound;
@@ -92,7 +81,7 @@ class RangeDecoder {
     for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next_byte();
   }
 
-  unsigned decode_bit(std::uint16_t& p) {
+  [[gnu::always_inline]] unsigned decode_bit(std::uint16_t& p) {
     const std::uint32_t bound = (range_ >> kProbBits) * p;
     unsigned bit;
     if (code_ < bound) {
@@ -111,7 +100,7 @@ class RangeDecoder {
     }
     return bit;
   }
-  std::uint64_t decode_direct(unsigned n_bits) {
+  [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) {
     std::uint64_t v = 0;
     while (n_bits > 0) {
       --n_bits;

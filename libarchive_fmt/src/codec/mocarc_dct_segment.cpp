@@ -1,5 +1,6 @@
 // mocarc-dct segment bitstream: header bytes, binarisation and contexts (spec/CODEC-mocarc-dct.md §3–§7).
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 
@@ -34,14 +35,7 @@ double segment_step(double bound, unsigned step_code) {
 
 namespace {
 
-unsigned bit_length(std::uint64_t v) {
-  unsigned l = 0;
-  while (v) {
-    ++l;
-    v >>= 1;
-  }
-  return l;
-}
+unsigned bit_length(std::uint64_t v) { return static_cast<unsigned>(std::bit_width(v)); }
 
 // spec §5.4: adaptive Elias-gamma code of v >= 1 with prefix models m[0..63].
 void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
@@ -50,7 +44,7 @@ void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
   if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
   rc.encode_direct(v, len - 1);  // the leading 1 is implied
 }
-bool get_gamma(RangeDecoder& rc, std::uint16_t* m, std::uint64_t& v) {
+[[gnu::always_inline]] inline bool get_gamma(RangeDecoder& rc, std::uint16_t* m, std::uint64_t& v) {
   unsigned len = 1;
   while (len < kGammaLen && rc.decode_bit(m[len - 1]) == 1) ++len;
   const std::uint64_t low = rc.decode_direct(len - 1);
@@ -72,9 +66,6 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
   out.push_back(static_cast<std::uint8_t>(s.step_code));
   Models m;
   m.reset();
-#ifdef MOCARC_DCT_TRAIN
-  train_base = reinterpret_cast<std::uint16_t*>(&m);
-#endif
   RangeEncoder rc(out);
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
@@ -202,17 +193,18 @@ void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std:
   const double bound = segment_bound(base_bound, s.bound_shift);
   const double step = segment_step(bound, s.step_code);
   const std::size_t N = transform_length(n);
-  std::vector<double> coef(N, 0.0);
-  for (std::size_t k = 0; k < s.coefficients.size() && k < N; ++k)
-    coef[k] = static_cast<double>(s.coefficients[k]) * step;
-  inverse_dct(coef, out.first(N));
+  const std::size_t K = std::min(s.coefficients.size(), N);
+  thread_local std::vector<double> coef;
+  coef.resize(K);
+  for (std::size_t k = 0; k < K; ++k) coef[k] = static_cast<double>(s.coefficients[k]) * step;
+  inverse_dct(coef, K, out.first(N));  // coefficients K..N-1 are zero
   const double corr_step = 2.0 * bound;
   for (const auto& [frame, v] : s.corrections)
     if (frame < n) out[frame] += corr_step * static_cast<double>(v);
 }
 
 Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std::size_t n, std::span<double> out) {
-  SegmentSymbols s;
+  thread_local SegmentSymbols s;  // keeps its capacity between blocks
   bool all_gap = false;
   MOCARC_TRY(read_segment(bytes, n, s, all_gap));
   if (all_gap) {
