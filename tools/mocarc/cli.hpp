@@ -10,6 +10,7 @@
 #include "mocarc/archive.hpp"
 #include "mocarc/error.hpp"
 #include "mocarc/pipeline.hpp"
+#include "mocarc/report.hpp"
 
 namespace mocarc::cli {
 
@@ -39,5 +40,12 @@ void add_pack(CLI::App& app, int& rc);
 void add_unpack(CLI::App& app, int& rc);
 void add_inspect(CLI::App& app, int& rc);
 void add_verify(CLI::App& app, int& rc);
+void add_report(CLI::App& app, int& rc);
+void add_plot(CLI::App& app, int& rc);
+void add_study(CLI::App& app, int& rc);
+
+// What report and plot show: the archive decoded, with its summary, and the original if `against` is not empty.
+// ErrorKind::input if the original has other markers or another frame count than the archive.
+Result<ReportInput> load_report_input(const std::string& archive, const std::string& against);
 
 }  // namespace mocarc::cli

@@ -14,6 +14,9 @@ int main(int argc, char** argv) {
   mocarc::cli::add_unpack(app, rc);
   mocarc::cli::add_inspect(app, rc);
   mocarc::cli::add_verify(app, rc);
+  mocarc::cli::add_report(app, rc);
+  mocarc::cli::add_plot(app, rc);
+  mocarc::cli::add_study(app, rc);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
