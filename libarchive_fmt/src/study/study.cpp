@@ -403,7 +403,7 @@ std::vector<CoefficientSeries> study_curve_series(const StudyResult& r, StudyMet
   std::vector<CoefficientSeries> out;
   for (const auto& c : r.curves) {
     CoefficientSeries s;
-    s.label = "window " + std::to_string(c.window_used) + ", by " + select_name(c.select);
+    s.label = "N=" + std::to_string(c.window_used) + ", " + select_name(c.select);  // short: the legend is narrow
     for (const auto& p : c.points)
       s.points.emplace_back(static_cast<double>(p.k),
                             metric == StudyMetric::mean_error_rate ? p.mean_error_rate : p.mean_max_abs_error_mm);
