@@ -79,6 +79,45 @@ TEST_F(CliViews, ReportWritesOneOfflinePage) {
   EXPECT_EQ(r2.exit_code, 0) << r2.err;
 }
 
+// The page `mocarc report` wrote, as a user opens it: headless Chromium with no network, a screenshot that is not
+// blank, an animation that advances, nothing on the console.
+TEST_F(CliViews, ReportPageDrawsInHeadlessChromium) {
+  const char* chromium = "/usr/bin/chromium";
+  if (!std::filesystem::exists(chromium)) GTEST_SKIP() << chromium << " is absent (Debian package chromium)";
+  const std::string page = dir.file("report.html");
+  auto r = run_mocarc("report " + q(archive()) + " --against " + q(original()) + " -o " + q(page));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto browse = [&](const std::string& profile, const std::string& extra, const std::string& out) {
+    // A proxy that does not exist: any network request would fail and show on the console.
+    const std::string cmd = std::string("timeout 90 ") + chromium +
+                            " --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking"
+                            " --disable-component-update --disable-sync --disable-extensions --hide-scrollbars"
+                            " --proxy-server=127.0.0.1:9 --user-data-dir=" + dir.file(profile) +
+                            " --window-size=1200,900 " + extra + " file://" + page + " >" + out + " 2>&1";
+    return std::system(cmd.c_str());
+  };
+  const std::string shot = dir.file("shot.png"), log = dir.file("chromium.log");
+  ASSERT_EQ(browse("p1", "--enable-logging=stderr --v=0 --virtual-time-budget=1500 --screenshot=" + shot, log), 0)
+      << test::slurp(log);
+  int w = 0;
+  EXPECT_GT(png_stddev(shot, &w), 10.0) << "the screenshot is blank";
+  EXPECT_EQ(w, 1200);
+  const std::string console = test::slurp(log);
+  EXPECT_EQ(console.find("Uncaught"), std::string::npos) << console;
+  EXPECT_EQ(console.find(":CONSOLE"), std::string::npos) << "the page wrote to the console:\n" << console;
+  int frames[2] = {-1, -1};
+  for (int i = 0; i < 2; ++i) {
+    const std::string dom = dir.file("dom" + std::to_string(i) + ".html");
+    ASSERT_EQ(browse("pd" + std::to_string(i), "--virtual-time-budget=" + std::to_string(1000 + 2000 * i) + " --dump-dom", dom), 0);
+    const std::string d = test::slurp(dom);
+    EXPECT_NE(d.find("data-errors=\"0\""), std::string::npos) << "script errors";
+    std::smatch m;
+    if (std::regex_search(d, m, std::regex(R"re(id="frame-no">(\d+)<)re"))) frames[i] = std::stoi(m[1]);
+  }
+  EXPECT_GT(frames[0], 1);
+  EXPECT_GT(frames[1], frames[0]) << "the animation did not advance";
+}
+
 TEST_F(CliViews, ReportRefusesExistingOutputWithoutForce) {
   const std::string out = dir.file("report.html");
   test::write_text(out, "keep me");
