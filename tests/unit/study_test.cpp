@@ -65,6 +65,21 @@ TEST(Study, CurvesTablesAndAnUnmeetableBound) {
   EXPECT_EQ(study_curve_series(*r, StudyMetric::mean_error_rate).size(), 4u);
 }
 
+TEST(Study, UnwritableTemporaryArchiveStopsTheStudy) {
+  auto rec = read_recording(sample("Eb015pi.c3d"));
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  test::TempDir dir;
+  // A folder where the study's temporary archive would go: every pack fails to write, and that is not "n/a".
+  std::filesystem::create_directories(dir.path() / (".mocarc-study-" + std::to_string(::getpid()) + ".mocarc") / "x");
+  StudyOptions opt;
+  opt.windows = {64};
+  opt.max_k = 4;
+  opt.work_dir = dir.path().string();
+  auto r = run_study(*rec, opt);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().kind, ErrorKind::output) << r.error().message;
+}
+
 TEST(Study, RecordingTooShortIsAnInputError) {
   Recording rec;
   rec.marker_names = {"A"};

@@ -56,6 +56,7 @@ struct StudyCell {
   UserTarget target;
   bool ok = false;
   std::string why_not;  // when !ok: the reason, e.g. the encoder's message
+  ErrorKind why_not_kind = ErrorKind::input;
   std::string note;     // e.g. "one window covers the recording: overlapped = side by side"
   std::uint64_t coefficients_kept = 0, file_bytes = 0, payload_bytes = 0, float32_bytes = 0, valid_coordinates = 0;
   double compression_rate = 0;     // the study's: coefficients kept / valid coordinates

@@ -82,6 +82,7 @@ StudyCell pack_cell(const Recording& rec, const std::string& tmp, PackSettings s
   if (!packed) {
     cell.ok = false;
     cell.why_not = packed.error().message;
+    cell.why_not_kind = packed.error().kind;
     fs::remove(tmp, ec);
     return cell;
   }
@@ -263,6 +264,9 @@ Result<StudyResult> run_study(const Recording& rec, const StudyOptions& opt) {
           ps.overlap = cell.overlap;
           ps.select = sel;
           r.study_cells.push_back(pack_cell(rec, tmp, ps, cell));
+          // A temporary archive that cannot be written is no property of the configuration: stop.
+          if (!r.study_cells.back().ok && r.study_cells.back().why_not_kind == ErrorKind::output)
+            return output_error("study: " + r.study_cells.back().why_not);
         }
   for (double mm : opt.default_bounds_mm) {
     StudyCell cell;
@@ -271,6 +275,8 @@ Result<StudyResult> run_study(const Recording& rec, const StudyOptions& opt) {
     ps.scheme = cell.scheme;
     ps.target = cell.target;
     r.default_cells.push_back(pack_cell(rec, tmp, ps, cell));
+    if (!r.default_cells.back().ok && r.default_cells.back().why_not_kind == ErrorKind::output)
+      return output_error("study: " + r.default_cells.back().why_not);
   }
   r.table_seconds = seconds_since(t1);
   return r;
