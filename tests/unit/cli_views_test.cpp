@@ -148,6 +148,7 @@ TEST_F(CliViews, PlotEveryKindAsPngIsNotBlank) {
   const std::vector<std::pair<std::string, std::string>> kinds = {
       {"wireframe", "--frame 400"},
       {"wireframe", "--frame 400 --plane xz"},
+      {"wireframe", "--frame 400 --plane xy --follow"},
       {"trajectory", "--marker RWRA --axis z"},
       {"spectrum", "--marker LFHD --axis y"},
       {"error", ""},

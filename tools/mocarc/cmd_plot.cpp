@@ -15,7 +15,7 @@ struct PlotArgs {
   std::string archive, against, output, kind = "wireframe", marker, axis = "x", plane = "all", title;
   std::size_t frame = 0;
   int width = 1000, height = 600;
-  bool force = false;
+  bool force = false, follow = false;
 };
 
 std::string lower_extension(const std::string& path) {
@@ -45,6 +45,7 @@ int run_plot(const PlotArgs& a, const CLI::App& sub) {
   if (!axis) return fail(axis.error());
   rq.axis = *axis;
   rq.frame = a.frame;
+  rq.follow = a.follow;
   rq.width = a.width;
   rq.height = a.height;
   rq.title = a.title;
@@ -87,6 +88,7 @@ void add_plot(CLI::App& app, int& rc) {
   sub->add_option("--axis", a->axis, "trajectory: x, y or z (default x)");
   sub->add_option("--frame", a->frame, "wireframe: frame index from 0 (default 0)");
   sub->add_option("--plane", a->plane, "wireframe: xy, yz, xz or all (default all)");
+  sub->add_flag("--follow", a->follow, "wireframe: scale to the figure at this frame, not to the whole take");
   sub->add_option("--width", a->width, "width in pixels (PNG) or points (SVG), default 1000");
   sub->add_option("--height", a->height, "height, default 600");
   sub->add_option("--title", a->title, "heading (default: says what the plot is)");

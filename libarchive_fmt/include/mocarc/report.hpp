@@ -66,6 +66,7 @@ struct PlotRequest {
   // wireframe
   std::size_t frame = 0;       // index into the stored frames
   Plane plane = Plane::all;
+  bool follow = false;         // scale to the figure at this frame (default: to the whole take, a fixed floor)
   // trajectory: marker by name (case-insensitive, "Subject:" prefix ignored) and axis 0..2
   std::string marker;
   int axis = 0;

@@ -118,8 +118,10 @@ void clip_to(cairo_t* cr, const Axes& ax) {
 }
 
 // ---- wire-frame ----
-void figure_bounds(const Recording& rec, double lo[3], double hi[3]) {
-  for (std::size_t f = 0; f < rec.n_frames; ++f)
+// Extent of the valid markers over frames [f0, f1).
+void figure_bounds(const Recording& rec, double lo[3], double hi[3], std::size_t f0 = 0,
+                   std::size_t f1 = std::numeric_limits<std::size_t>::max()) {
+  for (std::size_t f = f0; f < std::min(f1, rec.n_frames); ++f)
     for (std::size_t m = 0; m < rec.n_markers(); ++m) {
       if (!rec.is_valid(f, m)) continue;
       for (int a = 0; a < 3; ++a) {
@@ -160,10 +162,17 @@ void draw_wireframe(cairo_t* cr, const ReportInput& in, const PlotRequest& rq) {
     lo[a] = std::numeric_limits<double>::infinity();
     hi[a] = -lo[a];
   }
-  figure_bounds(rb, lo, hi);
-  if (orig) figure_bounds(*orig, lo, hi);
-  for (int a = 0; a < 3; ++a)
+  // The whole take's extent (the figure travels across a fixed floor), or with `follow` this frame's only.
+  const std::size_t f0 = rq.follow ? rq.frame : 0, f1 = rq.follow ? rq.frame + 1 : rb.n_frames;
+  figure_bounds(rb, lo, hi, f0, f1);
+  if (orig) figure_bounds(*orig, lo, hi, f0, f1);
+  for (int a = 0; a < 3; ++a) {
     if (!(hi[a] >= lo[a])) lo[a] = 0, hi[a] = 1;
+    if (rq.follow) {  // a margin, so that the figure does not touch the frame
+      const double m = std::max(50.0 / std::max(millimetres_per_unit(rb.units), 1e-9), 0.08 * (hi[a] - lo[a]));
+      lo[a] -= m, hi[a] += m;
+    }
+  }
 
   std::vector<Plane> planes = rq.plane == Plane::all ? std::vector<Plane>{Plane::xy, Plane::yz, Plane::xz}
                                                      : std::vector<Plane>{rq.plane};
