@@ -374,7 +374,7 @@ std::string study_markdown(const StudyResult& r, const std::vector<std::string>&
   std::ostringstream o;
   const double seconds = r.rate_hz > 0 ? static_cast<double>(r.n_frames) / r.rate_hz : 0;
   o << "# The study's experiments on " << r.source << "\n\n";
-  o << r.n_markers << " markers, " << r.n_frames << " frames at " << num(r.rate_hz, 4) << " Hz (" << num(seconds, 3)
+  o << r.n_markers << " markers, " << r.n_frames << " frames at " << plain(r.rate_hz) << " Hz (" << num(seconds, 3)
     << " s), units " << r.units << ", " << r.valid_coordinates << " valid coordinates. Made by `mocarc study` in "
     << num(r.curve_seconds, 2) << " s (curves) + " << num(r.table_seconds, 2) << " s (" << r.study_cells.size() + r.default_cells.size()
     << " archives packed and checked).\n\n";
