@@ -242,7 +242,7 @@ TEST_F(CliViews, StudyWritesTablesAndPlotsWithSaneNumbers) {
     EXPECT_NE(test::slurp(out + "/" + f).find("<path"), std::string::npos) << f;
   // No temporary archive is left beside the output.
   for (const auto& e : std::filesystem::directory_iterator(dir.path()))
-    EXPECT_EQ(e.path().filename().string().find(".mocarc-study"), std::string::npos) << e.path();
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
 
   // Again without --force: refused; with it: replaced.
   r = run_mocarc("study " + q(original()) + " --frames 200 --markers LFHD,RFHD -o " + q(out));

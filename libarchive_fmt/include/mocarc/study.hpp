@@ -26,6 +26,7 @@ struct StudyOptions {
   std::size_t max_k = 128;   // curves: k = 1 .. min(max_k, N/2) coefficients per window, about log-spaced
   unsigned threads = 1;
   std::string work_dir;      // temporary archives are written (and removed) here; "" = the system's temp folder
+  std::string temp_archive;  // the temporary archive's full path; "" = work_dir/.mocarc-study-<pid>.mocarc
   std::string writer;        // "mocarc <version>", stored in the temporary archives
 };
 

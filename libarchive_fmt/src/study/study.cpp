@@ -239,7 +239,9 @@ Result<StudyResult> run_study(const Recording& rec, const StudyOptions& opt) {
   const fs::path base = opt.work_dir.empty() ? fs::temp_directory_path(ec) : fs::path(opt.work_dir);
   if (ec || !fs::is_directory(base, ec))
     return output_error("study: the work folder " + base.string() + " does not exist.");
-  const std::string tmp = (base / (".mocarc-study-" + std::to_string(::getpid()) + ".mocarc")).string();
+  const std::string tmp = !opt.temp_archive.empty()
+                              ? opt.temp_archive
+                              : (base / (".mocarc-study-" + std::to_string(::getpid()) + ".mocarc")).string();
   PackSettings ps;
   ps.threads = threads;
   ps.writer = opt.writer;
