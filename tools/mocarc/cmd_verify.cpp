@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "cli.hpp"
+#include "mocarc/format.hpp"
 #include "mocarc/recording_io.hpp"
 
 namespace mocarc::cli {
@@ -34,36 +35,65 @@ struct Outcome {
   Json detail;
 };
 
+Json checks_json(const std::vector<IntegrityCheck>& checks) {
+  Json a = Json::array();
+  for (const auto& c : checks) {
+    Json j = {{"part", c.part}, {"check", c.check}, {"ok", c.ok}};
+    if (!c.ok) j["message"] = c.message;
+    a.push_back(j);
+  }
+  return a;
+}
+
+// The failed checks, one message each, joined; the file name is said once, at the start of the line.
+std::string failures_text(const std::string& path, const std::vector<IntegrityCheck>& checks) {
+  std::string text;
+  for (const auto& c : checks) {
+    if (c.ok) continue;
+    std::string m = c.message;
+    if (m.rfind(path + ": ", 0) == 0) m = m.substr(path.size() + 2);
+    if (text.find(m) != std::string::npos) continue;
+    text += (text.empty() ? "" : "; ") + m;
+  }
+  return text;
+}
+
 Outcome verify_one(const std::string& path, const std::string& against) {
   Outcome o{path, 0, "ok", Json::object()};
   auto reader = ArchiveReader::open(path);
   if (!reader) {
-    // A file that is not an archive at all is unreadable input; a damaged archive fails verification.
-    const bool looks_archive = fs::exists(path) && has_hdf5_signature(path);
-    o.code = looks_archive ? 1 : exit_code(reader.error());
     o.message = reader.error().message;
+    o.code = exit_code(reader.error());
+    // Not there, or not HDF5 at all: unreadable input (3).
+    if (!fs::exists(path) || !has_hdf5_signature(path)) return o;
+    // A newer major version is refused as input (3), not reported as damage.
+    if (auto v = peek_format_version(path); v) {
+      const auto dot = v->find('.');
+      if (dot != std::string::npos && dot > 0 && v->find_first_not_of("0123456789") == dot &&
+          std::stoll(v->substr(0, std::min<std::size_t>(dot, 9))) > format::kVersionMajor)
+        return o;
+    }
+    // Otherwise the per-object digests say whether the file is damaged (1) or intact but not a valid archive (3).
+    const auto checks = ArchiveReader::check_file_digests(path);
+    o.detail["checks"] = checks_json(checks);
+    const std::string failed = failures_text(path, checks);
+    if (!failed.empty()) {
+      o.code = 1;
+      std::string m = o.message.rfind(path + ": ", 0) == 0 ? o.message.substr(path.size() + 2) : o.message;
+      o.message = path + ": " + failed + (failed.find(m) == std::string::npos ? "; " + m : "");
+    }
     return o;
   }
   const ArchiveSummary& s = reader->summary();
-  auto decoded = reader->decode();
-  if (!decoded) {
+  const auto checks = reader->check_all();
+  o.detail["checks"] = checks_json(checks);
+  const std::string failed = failures_text(path, checks);
+  if (!failed.empty()) {
     o.code = 1;
-    o.message = decoded.error().message;
+    o.message = path + ": " + failed;
     return o;
   }
-  // The stored per-channel errors must honour the stored bound.
-  double stored_mm = 0, stored_rate = 0;
-  for (const auto& e : s.errors)
-    for (int a = 0; a < 3; ++a) {
-      stored_mm = std::max(stored_mm, e.max_abs_error_mm[a]);
-      stored_rate = std::max(stored_rate, e.error_rate[a]);
-    }
   const bool abs = s.target.kind == TargetKind::max_abs_error;
-  if ((abs && !(stored_mm <= s.target.value)) || (!abs && !(stored_rate <= s.target.value))) {
-    o.code = 1;
-    o.message = path + ": the stored errors exceed the stored bound";
-    return o;
-  }
   o.detail["decoded"] = true;
   o.detail["target"] = {{"kind", abs ? "max_abs_error_mm" : "max_error_rate"}, {"value", s.target.value}};
   if (!against.empty()) {
@@ -71,6 +101,12 @@ Outcome verify_one(const std::string& path, const std::string& against) {
     if (!original) {
       o.code = exit_code(original.error());
       o.message = original.error().message;
+      return o;
+    }
+    auto decoded = reader->decode();
+    if (!decoded) {
+      o.code = 1;
+      o.message = decoded.error().message;
       return o;
     }
     const Comparison c = compare_recordings(*original, *decoded);

@@ -67,6 +67,14 @@ struct ArchiveSummary {
   std::uint64_t float32_bytes() const { return static_cast<std::uint64_t>(n_frames) * marker_names.size() * 3 * 4; }
 };
 
+// One check that verify ran on one stored part (spec/FORMAT.md §8).
+struct IntegrityCheck {
+  std::string part;     // the HDF5 path, e.g. "/recording/marker_names", or "marker LWRA"
+  std::string check;    // "fixity_sha256", "payload", "raw_sha256", "decoded_sums", "bound", "structure"
+  bool ok = true;
+  std::string message;  // what is wrong ("digest mismatch", ...); empty when ok
+};
+
 // Writes the archive to `path` (which must not exist or will be truncated; the tools handle --force and
 // temporary names). On error nothing is left at `path`.
 Status write_archive(const std::string& path, const Recording& rec, const EncodedSet& encoded,
@@ -79,6 +87,10 @@ struct DecodeSelection {
   std::size_t frame_begin = 0;
   std::optional<std::size_t> frame_end;
 };
+
+// The root format_version attribute of an HDF5 file, if it has a readable one (to tell a refused newer version
+// from a damaged file). Never fails loudly: nullopt for anything else.
+std::optional<std::string> peek_format_version(const std::string& path);
 
 class ArchiveReader {
  public:
@@ -93,8 +105,16 @@ class ArchiveReader {
   // Decodes the selection into a Recording (metadata, gaps, attachments included for a whole decode).
   Result<Recording> decode(const DecodeSelection& selection = {}) const;
   // Reads every stored part, checking HDF5 checksums and the stored digests; ErrorKind::verification names
-  // the damaged part.
+  // the damaged parts ("<file>: /recording/marker_names: digest mismatch; ...").
   Status check_integrity() const;
+  // The same checks, one entry per check, every part checked even after a failure.
+  std::vector<IntegrityCheck> check_all() const;
+  // Checks of a decoded recording against the decoded-content sums stored at pack time (spec §8.2);
+  // `decoded` must be a whole decode of this archive.
+  std::vector<IntegrityCheck> check_decoded(const Recording& decoded) const;
+  // Only the per-object fixity digests, on a file that open() may have refused: names the damaged parts of
+  // an archive whose structure cannot be trusted. Never throws, never crashes on a damaged file.
+  static std::vector<IntegrityCheck> check_file_digests(const std::string& path);
 
  private:
   struct Impl;

@@ -6,7 +6,9 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 
+#include "container/fixity.hpp"
 #include "container/h5.hpp"
 #include "container/layout.hpp"
 #include "mocarc/archive.hpp"
@@ -26,6 +28,8 @@ struct ArchiveReader::Impl {
 
   Error fail(const std::string& what) const { return input_error(path + ": " + what); }
   Result<std::vector<std::uint8_t>> read_segment(std::size_t channel, std::size_t block) const;
+  Result<Attachment> read_attachment(const std::string& name) const;
+  Result<Recording> decode(const DecodeSelection& selection, bool with_attachments) const;
 };
 
 namespace {
@@ -103,6 +107,42 @@ Result<std::vector<std::uint8_t>> ArchiveReader::Impl::read_segment(std::size_t 
     return verification_error(path + ": coefficient data of marker " + std::to_string(channel / 3) + " (" +
                               summary.marker_names[channel / 3] + ") cannot be read: " + h5::error_stack_text());
   return bytes;
+}
+
+Result<Attachment> ArchiveReader::Impl::read_attachment(const std::string& name) const {
+  h5::Handle g(H5Gopen2(file.get(), format::kAttachmentsGroup, H5P_DEFAULT));
+  if (!g.valid()) return verification_error(path + ": /attachments cannot be opened");
+  auto z = h5::read_numeric_dataset<std::uint8_t>(g.get(), name.c_str(), H5T_NATIVE_UINT8, summary.file_bytes);
+  if (!z) return verification_error(path + ": attachment " + name + ": " + z.error().message);
+  h5::Handle d(H5Dopen2(g.get(), name.c_str(), H5P_DEFAULT));
+  auto raw_size = h5::read_int_attr(d.get(), "raw_size");
+  auto raw_sha = h5::read_string_attr(d.get(), "raw_sha256");
+  auto desc = h5::read_string_attr(d.get(), "description");
+  if (!raw_size || !raw_sha || *raw_size < 0)
+    return verification_error(path + ": attachment " + name + " lacks raw_size or raw_sha256");
+  // Never trust raw_size for an allocation: decompress as a stream into a buffer that grows with the output
+  // actually produced, and stop as soon as it exceeds raw_size.
+  Attachment a;
+  a.name = name;
+  a.description = desc ? *desc : "";
+  std::unique_ptr<ZSTD_DStream, std::size_t (*)(ZSTD_DStream*)> ds(ZSTD_createDStream(), ZSTD_freeDStream);
+  const std::uint64_t want = static_cast<std::uint64_t>(*raw_size);
+  ZSTD_inBuffer in{z->data(), z->size(), 0};
+  std::size_t last = 1;
+  while (true) {
+    const std::size_t old = a.bytes.size();
+    const std::size_t grow = static_cast<std::size_t>(std::min<std::uint64_t>(want - std::min<std::uint64_t>(want, old), 1u << 20)) + 1;
+    a.bytes.resize(old + grow);
+    ZSTD_outBuffer out{a.bytes.data() + old, grow, 0};
+    last = ZSTD_decompressStream(ds.get(), &out, &in);
+    a.bytes.resize(old + out.pos);
+    if (ZSTD_isError(last) || a.bytes.size() > want) break;
+    if (last == 0) break;                                    // frame complete
+    if (in.pos == in.size && out.pos < grow) break;          // input exhausted mid-frame
+  }
+  if (ZSTD_isError(last) || last != 0 || in.pos != in.size || a.bytes.size() != want || sha256_hex(a.bytes) != *raw_sha)
+    return verification_error(path + ": attachment " + name + " is damaged (its SHA-256 does not match)");
+  return a;
 }
 
 ArchiveReader::ArchiveReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -293,6 +333,11 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     if (!pdims || pdims->size() != 1 || H5Tget_class(ptype.get()) != H5T_INTEGER || H5Tget_size(ptype.get()) != 1)
       return impl->fail("/codec/payload is not a 1-D byte array");
     S.payload_bytes = (*pdims)[0];
+    // The payload is stored uncompressed (its segments are already compressed), so it cannot be larger than
+    // the file: a lying dataspace must not make a reader allocate for it.
+    std::error_code sec;
+    const std::uint64_t fbytes = std::filesystem::file_size(path, sec);
+    if (!sec && S.payload_bytes > fbytes) return impl->fail("/codec/payload claims more bytes than the file holds");
     if (impl->segment_index.front() != 0 || impl->segment_index.back() != S.payload_bytes ||
         !std::is_sorted(impl->segment_index.begin(), impl->segment_index.end()))
       return impl->fail("/codec/segment_index does not describe /codec/payload");
@@ -314,8 +359,10 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
   return ArchiveReader(std::move(impl));
 }
 
-Result<Recording> ArchiveReader::decode(const DecodeSelection& sel) const {
-  const Impl& I = *impl_;
+Result<Recording> ArchiveReader::decode(const DecodeSelection& sel) const { return impl_->decode(sel, true); }
+
+Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool with_attachments) const {
+  const Impl& I = *this;
   const ArchiveSummary& S = I.summary;
   const std::size_t nm = S.marker_names.size();
   const std::size_t f0 = sel.frame_begin, f1 = sel.frame_end.value_or(S.n_frames);
@@ -362,35 +409,128 @@ Result<Recording> ArchiveReader::decode(const DecodeSelection& sel) const {
   }
   if (whole) {
     // Attachments describe the whole source file; a partial decode has no use for them (spec §5).
-    h5::Handle g;
-    if (!S.attachment_names.empty()) g = h5::Handle(H5Gopen2(I.file.get(), format::kAttachmentsGroup, H5P_DEFAULT));
-    for (const auto& name : S.attachment_names) {
-      auto z = h5::read_numeric_dataset<std::uint8_t>(g.get(), name.c_str(), H5T_NATIVE_UINT8, 1ull << 34);
-      if (!z) return verification_error(I.path + ": attachment " + name + ": " + z.error().message);
-      h5::Handle d(H5Dopen2(g.get(), name.c_str(), H5P_DEFAULT));
-      auto raw_size = h5::read_int_attr(d.get(), "raw_size");
-      auto raw_sha = h5::read_string_attr(d.get(), "raw_sha256");
-      auto desc = h5::read_string_attr(d.get(), "description");
-      if (!raw_size || !raw_sha || *raw_size < 0 || static_cast<std::uint64_t>(*raw_size) > (1ull << 34))
-        return verification_error(I.path + ": attachment " + name + " lacks raw_size or raw_sha256");
-      Attachment a;
-      a.name = name;
-      a.description = desc ? *desc : "";
-      a.bytes.resize(static_cast<std::size_t>(*raw_size));
-      const std::size_t got = ZSTD_decompress(a.bytes.data(), a.bytes.size(), z->data(), z->size());
-      if (ZSTD_isError(got) || got != a.bytes.size() || sha256_hex(a.bytes) != *raw_sha)
-        return verification_error(I.path + ": attachment " + name + " is damaged (its SHA-256 does not match)");
-      rec.attachments.push_back(std::move(a));
-    }
+    if (with_attachments)
+      for (const auto& name : S.attachment_names) {
+        auto a = I.read_attachment(name);
+        if (!a) return a.error();
+        rec.attachments.push_back(std::move(*a));
+      }
     rec.warnings = S.warnings;
   }
   return rec;
 }
 
+std::vector<IntegrityCheck> ArchiveReader::check_decoded(const Recording& decoded) const {
+  const Impl& I = *impl_;
+  const ArchiveSummary& S = I.summary;
+  std::vector<IntegrityCheck> out;
+  const std::size_t nm = S.marker_names.size(), nc = 3 * nm;
+  auto sums = h5::read_numeric_dataset<double>(I.file.get(), fixity::kDecodedSums, H5T_NATIVE_DOUBLE, 2 * nc);
+  if (!sums || sums->size() != 2 * nc) {
+    out.push_back({fixity::kDecodedSums, "decoded_sums", false,
+                   I.path + ": " + fixity::kDecodedSums + (sums ? " has the wrong shape" : " is missing or unreadable")});
+    return out;
+  }
+  if (decoded.n_markers() != nm || decoded.n_frames != S.n_frames) {
+    out.push_back({fixity::kDecodedSums, "decoded_sums", false, I.path + ": the decoded recording is not whole"});
+    return out;
+  }
+  static const char* axes[3] = {"X", "Y", "Z"};
+  bool all_ok = true;
+  for (std::size_t m = 0; m < nm; ++m) {
+    std::string bad;
+    for (int a = 0; a < 3; ++a) {
+      double s = 0, q = 0;
+      std::uint64_t n = 0;
+      for (std::size_t f = 0; f < S.n_frames; ++f) {
+        if (!I.valid[f * nm + m]) continue;
+        const double x = decoded.at(f, m, a);
+        s += x;
+        q += x * x;
+        ++n;
+      }
+      const std::size_t c = 3 * m + static_cast<std::size_t>(a);
+      if (!fixity::sums_agree((*sums)[2 * c], (*sums)[2 * c + 1], s, q, n)) bad += std::string(bad.empty() ? "" : ",") + axes[a];
+    }
+    if (!bad.empty()) {
+      all_ok = false;
+      out.push_back({"marker " + S.marker_names[m], "decoded_sums", false,
+                     I.path + ": marker " + std::to_string(m) + " (" + S.marker_names[m] + "): decoded content (" + bad +
+                         ") differs from the sums stored at pack time"});
+    }
+  }
+  if (all_ok) out.push_back({fixity::kDecodedSums, "decoded_sums", true, ""});
+  return out;
+}
+
+std::vector<IntegrityCheck> ArchiveReader::check_all() const {
+  const Impl& I = *impl_;
+  const ArchiveSummary& S = I.summary;
+  std::vector<IntegrityCheck> out = fixity::check_digests(I.file.get(), S.file_bytes);
+  for (auto& c : out)
+    if (!c.ok) c.message = I.path + ": " + c.message;
+  // Coordinates: every segment read (Fletcher32 checked by HDF5) and decoded.
+  DecodeSelection all;
+  for (std::size_t m = 0; m < S.marker_names.size(); ++m) all.markers.push_back(m);
+  all.frame_end = S.n_frames;
+  {
+    auto decoded = I.decode(all, false);
+    if (!decoded) {
+      out.push_back({format::kPayload, "payload", false, decoded.error().message});
+    } else {
+      out.push_back({format::kPayload, "payload", true, ""});
+      auto d = check_decoded(*decoded);
+      out.insert(out.end(), d.begin(), d.end());
+    }
+  }
+  for (const auto& name : S.attachment_names) {
+    auto a = I.read_attachment(name);
+    out.push_back({std::string(format::kAttachmentsGroup) + "/" + name, "raw_sha256", a.ok(), a ? "" : a.error().message});
+  }
+  // The stored per-axis errors must honour the stored bound.
+  double stored_mm = 0, stored_rate = 0;
+  for (const auto& e : S.errors)
+    for (int a = 0; a < 3; ++a) {
+      stored_mm = std::max(stored_mm, e.max_abs_error_mm[a]);
+      stored_rate = std::max(stored_rate, e.error_rate[a]);
+    }
+  const bool abs = S.target.kind == TargetKind::max_abs_error;
+  const bool within = abs ? stored_mm <= S.target.value : stored_rate <= S.target.value;
+  out.push_back({format::kCodecGroup, "bound", within, within ? "" : I.path + ": the stored errors exceed the stored bound"});
+  return out;
+}
+
 Status ArchiveReader::check_integrity() const {
-  auto rec = decode();
-  if (!rec) return Error{ErrorKind::verification, rec.error().message};
+  std::string failed;
+  for (const auto& c : check_all())
+    if (!c.ok) {
+      const std::string m = c.message.rfind(impl_->path + ": ", 0) == 0 ? c.message.substr(impl_->path.size() + 2) : c.message;
+      failed += (failed.empty() ? "" : "; ") + m;
+    }
+  if (!failed.empty()) return verification_error(impl_->path + ": " + failed);
   return {};
+}
+
+std::optional<std::string> peek_format_version(const std::string& path) {
+  h5::silence_errors();
+  h5::Handle f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
+  if (!f.valid()) return std::nullopt;
+  h5::Handle root(H5Gopen2(f.get(), "/", H5P_DEFAULT));
+  auto v = h5::read_string_attr(root.get(), "format_version");
+  if (!v) return std::nullopt;
+  return *v;
+}
+
+std::vector<IntegrityCheck> ArchiveReader::check_file_digests(const std::string& path) {
+  h5::silence_errors();
+  std::error_code ec;
+  const std::uint64_t bytes = std::filesystem::file_size(path, ec);
+  h5::Handle f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
+  if (!f.valid()) return {{"/", "structure", false, path + ": the HDF5 structure cannot be opened (truncated or damaged)"}};
+  auto out = fixity::check_digests(f.get(), ec ? 0 : bytes);
+  for (auto& c : out)
+    if (!c.ok) c.message = path + ": " + c.message;
+  return out;
 }
 
 }  // namespace mocarc

@@ -8,6 +8,7 @@
 #include <ctime>
 #include <filesystem>
 
+#include "container/fixity.hpp"
 #include "container/h5.hpp"
 #include "container/layout.hpp"
 #include "mocarc/archive.hpp"
@@ -216,6 +217,13 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     for (std::size_t i = 0; i < err_mm.size(); ++i) err_mm[i] = enc.max_abs_error[i] * mm_per_unit;
     MOCARC_TRY(h5::write_numeric_dataset(c, "max_abs_error_mm", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, err_mm.data(), 8));
     MOCARC_TRY(h5::write_numeric_dataset(c, "error_rate", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, enc.error_rate.data(), 8));
+    // The decoded-content sums (spec §8.2), FLAC's MD5 of the decoded audio made robust to last-bit rounding.
+    const Scheme* scheme = find_scheme(L.scheme);
+    if (!scheme) return output_error("unknown scheme " + L.scheme);
+    auto decoded = decode_all(*scheme, enc);
+    if (!decoded) return output_error("the encoded set cannot be decoded: " + decoded.error().message);
+    const std::vector<double> sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
+    MOCARC_TRY(h5::write_numeric_dataset(c, "decoded_sums", H5T_NATIVE_DOUBLE, {L.n_channels, 2}, sums.data(), 8));
   }
   return {};
 }
@@ -248,6 +256,23 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     st = write_all(file.get(), rec, enc, info);
     if (st && H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0)
       st = output_error(path + ": cannot flush the archive: " + h5::error_stack_text());
+    if (H5Fclose(file.release()) < 0 && st) st = output_error(path + ": cannot close the archive: " + h5::error_stack_text());
+  }
+  if (st) {
+    // The last pass (spec §8.1): re-open the finished file, read every object back with the code verify
+    // uses, and store its digest. Writer and verifier cannot disagree about the serialisation.
+    std::error_code ec;
+    const std::uint64_t bytes = std::filesystem::file_size(path, ec);
+    h5::Handle file(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()));
+    if (!file.valid()) st = output_error(path + ": cannot re-open the archive: " + h5::error_stack_text());
+    else st = fixity::write_digests(file.get(), bytes);
+    if (st && H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0)
+      st = output_error(path + ": cannot flush the archive: " + h5::error_stack_text());
+    // Closing writes the last metadata; its failure (a full disk) must not go unnoticed.
+    if (file.valid()) {
+      const hid_t id = file.release();
+      if (H5Fclose(id) < 0 && st) st = output_error(path + ": cannot close the archive: " + h5::error_stack_text());
+    }
   }
   if (!st) {
     std::remove(path.c_str());

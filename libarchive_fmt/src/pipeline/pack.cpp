@@ -106,6 +106,13 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
     if (!decoded) return fail("the archive just written cannot be decoded: " + decoded.error().message);
     out.checked = compare_recordings(rec, *decoded);
     out.summary = reader->summary();
+    // The fixity parts (spec §8) as verify will check them: the per-object digests, read back from the file,
+    // and the decoded-content sums against this decode.
+    std::vector<IntegrityCheck> checks = ArchiveReader::check_file_digests(tmp_path);
+    auto sums = reader->check_decoded(*decoded);
+    checks.insert(checks.end(), sums.begin(), sums.end());
+    for (const auto& c : checks)
+      if (!c.ok) return fail("the archive just written does not verify: " + c.message);
   }
   if (!out.checked.same_shape || !out.checked.same_gaps)
     return fail("the decoded archive differs from the recording: " + out.checked.mismatch);

@@ -1,0 +1,52 @@
+// fixity.hpp (private): the per-object fixity digests of spec/FORMAT.md §8 and the decoded-content sums.
+// The writer and verify both use object_digest(): the writer's last pass reads every object back and stores
+// the digest it computes, so the two cannot disagree about the canonical serialisation.
+#pragma once
+
+#include <hdf5.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "mocarc/archive.hpp"
+#include "mocarc/error.hpp"
+
+namespace mocarc::fixity {
+
+inline constexpr const char* kAttr = "fixity_sha256";
+inline constexpr const char* kDecodedSums = "/codec/decoded_sums";
+// Relative tolerance of the decoded-content sums (spec §8.2).
+inline constexpr double kSumTolerance = 1e-9;
+// Limits that keep a damaged file from exhausting memory or time during the walk.
+inline constexpr std::size_t kMaxObjects = 100000;
+inline constexpr int kMaxDepth = 32;
+
+// One object found by walking the file from "/".
+struct ObjectEntry {
+  std::string path;
+  bool is_group = false;
+};
+
+// All groups and datasets reachable from "/" through hard links, in depth-first order of sorted link names.
+// A soft or external link, a named datatype, a cycle or a too-deep tree is an error naming the path.
+Result<std::vector<ObjectEntry>> walk(hid_t file);
+
+// SHA-256 (lowercase hex) of the canonical serialisation of one object (spec §8.1). `file_bytes` bounds
+// the data a dataset may claim (a lying dataspace cannot make the reader allocate or loop without end).
+Result<std::string> object_digest(hid_t file, const ObjectEntry& obj, std::uint64_t file_bytes);
+
+// The last pass of the writer: walks the finished file and writes fixity_sha256 on every object.
+Status write_digests(hid_t file, std::uint64_t file_bytes);
+
+// Checks every object's stored digest; one IntegrityCheck per object (and one for the walk if it fails).
+std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes);
+
+// Per-channel (sum, sum of squares) of the decoded values over present samples, frame order, float64.
+// decoded[c * n_frames + f]; valid[f * n_markers + m].
+std::vector<double> decoded_sums(const std::vector<double>& decoded, std::size_t n_frames, std::size_t n_channels,
+                                 const std::vector<std::uint8_t>& valid);
+// Whether two sums agree within the tolerance of spec §8.2, given the number of present samples n.
+bool sums_agree(double stored_sum, double stored_sq, double sum, double sq, std::uint64_t n);
+
+}  // namespace mocarc::fixity
