@@ -8,12 +8,19 @@
 #include <ctime>
 #include <filesystem>
 
+#include <fcntl.h>
+#include <unistd.h>
+#include <cerrno>
+
 #include "container/fixity.hpp"
 #include "container/h5.hpp"
 #include "container/layout.hpp"
 #include "mocarc/archive.hpp"
 #include "mocarc/format.hpp"
 #include "mocarc/sha256.hpp"
+
+// Exported by every HDF5 library since 1.8.7 (H5private.h): the checksum of its metadata blocks.
+extern "C" std::uint32_t H5_checksum_metadata(const void* data, std::size_t len, std::uint32_t initval);
 
 namespace mocarc {
 
@@ -228,6 +235,49 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
   return {};
 }
 
+Status file_image(hid_t file, std::vector<std::uint8_t>& image) {
+  if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) return output_error("cannot flush the archive: " + h5::error_stack_text());
+  const ssize_t n = H5Fget_file_image(file, nullptr, 0);
+  if (n <= 0) return output_error("cannot get the archive's bytes: " + h5::error_stack_text());
+  image.assign(static_cast<std::size_t>(n), 0);
+  if (H5Fget_file_image(file, image.data(), image.size()) != n)
+    return output_error("cannot get the archive's bytes: " + h5::error_stack_text());
+  // HDF5 1.10 clears the superblock's "open for writing" flag in the image but keeps the checksum it computed
+  // with the flag set; recompute it (superblock version 2: Jenkins lookup3 over the bytes before it).
+  if (image.size() >= 48 && image[8] >= 2 && image[11] == 0) {
+    const std::size_t offsets = image[9];
+    const std::size_t at = 12 + 4 * offsets;
+    if (offsets >= 2 && offsets <= 8 && at + 4 <= image.size()) {
+      const std::uint32_t sum = H5_checksum_metadata(image.data(), at, 0);
+      for (int i = 0; i < 4; ++i) image[at + i] = static_cast<std::uint8_t>(sum >> (8 * i));
+    }
+  }
+  return {};
+}
+
+// Writes the bytes to `path` (created or truncated); on any error (a full disk) removes it.
+Status write_image(const std::string& path, const std::vector<std::uint8_t>& image) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return output_error(std::string("cannot create the archive: ") + std::strerror(errno));
+  std::size_t done = 0;
+  int err = 0;
+  while (done < image.size()) {
+    const ssize_t w = ::write(fd, image.data() + done, image.size() - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      err = errno;
+      break;
+    }
+    done += static_cast<std::size_t>(w);
+  }
+  if (::close(fd) != 0 && !err) err = errno;
+  if (err) {
+    ::unlink(path.c_str());
+    return output_error(std::string("cannot write the archive: ") + std::strerror(err));
+  }
+  return {};
+}
+
 }  // namespace
 
 Status write_archive(const std::string& path, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info) {
@@ -237,15 +287,24 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
       enc.segments.size() != L.n_channels * L.n_blocks || enc.max_abs_error.size() != L.n_channels ||
       enc.error_rate.size() != L.n_channels)
     return output_error(path + ": internal error: the encoded set does not match the recording");
-  h5::Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
-  // spec §3.1: object formats of the HDF5 1.8 family, readable by every current HDF5 library.
-  H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
-  // Small allocation blocks: HDF5's default 2 KiB aggregators leave up to 4 KiB unused at the end of a
-  // small file (measured: 8197 -> see spec §3.1 note).
-  H5Pset_meta_block_size(fapl.get(), 256);
-  H5Pset_small_data_block_size(fapl.get(), 256);
+  // The file is built in memory (HDF5's core driver, no backing store) and written out by write_image():
+  // HDF5 then never meets a write error, so a full disk is one clean error here (HDF5 1.10 crashes at exit
+  // after a failed H5Fclose on a full disk) and nothing half-written stays at `path`.
+  auto make_fapl = [] {
+    h5::Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
+    H5Pset_fapl_core(fapl.get(), 1 << 20, false);
+    // spec §3.1: object formats of the HDF5 1.8 family, readable by every current HDF5 library.
+    H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
+    // Small allocation blocks: HDF5's default 2 KiB aggregators leave up to 4 KiB unused at the end of a
+    // small file (spec §3.1).
+    H5Pset_meta_block_size(fapl.get(), 256);
+    H5Pset_small_data_block_size(fapl.get(), 256);
+    return fapl;
+  };
   Status st;
+  std::vector<std::uint8_t> image;
   {
+    h5::Handle fapl = make_fapl();
     h5::Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
     H5Pset_attr_phase_change(fcpl.get(), 256, 200);  // root attributes stay in its object header
     // Chunk-index B-tree nodes of 2k entries: the default k = 32 costs 2 KiB per chunked dataset, which would
@@ -254,30 +313,20 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     h5::Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()));
     if (!file.valid()) return output_error(path + ": cannot create the archive: " + h5::error_stack_text());
     st = write_all(file.get(), rec, enc, info);
-    if (st && H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0)
-      st = output_error(path + ": cannot flush the archive: " + h5::error_stack_text());
-    if (H5Fclose(file.release()) < 0 && st) st = output_error(path + ": cannot close the archive: " + h5::error_stack_text());
+    if (st) st = file_image(file.get(), image);
   }
   if (st) {
     // The last pass (spec §8.1): re-open the finished file, read every object back with the code verify
     // uses, and store its digest. Writer and verifier cannot disagree about the serialisation.
-    std::error_code ec;
-    const std::uint64_t bytes = std::filesystem::file_size(path, ec);
+    h5::Handle fapl = make_fapl();
+    H5Pset_file_image(fapl.get(), image.data(), image.size());
     h5::Handle file(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()));
-    if (!file.valid()) st = output_error(path + ": cannot re-open the archive: " + h5::error_stack_text());
-    else st = fixity::write_digests(file.get(), bytes);
-    if (st && H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0)
-      st = output_error(path + ": cannot flush the archive: " + h5::error_stack_text());
-    // Closing writes the last metadata; its failure (a full disk) must not go unnoticed.
-    if (file.valid()) {
-      const hid_t id = file.release();
-      if (H5Fclose(id) < 0 && st) st = output_error(path + ": cannot close the archive: " + h5::error_stack_text());
-    }
+    if (!file.valid()) st = output_error("cannot re-open the archive: " + h5::error_stack_text());
+    else st = fixity::write_digests(file.get(), image.size());
+    if (st) st = file_image(file.get(), image);
   }
-  if (!st) {
-    std::remove(path.c_str());
-    return Error{st.error().kind, path + ": " + st.error().message};
-  }
+  if (st) st = write_image(path, image);
+  if (!st) return Error{st.error().kind, path + ": " + st.error().message};
   return {};
 }
 
