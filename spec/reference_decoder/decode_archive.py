@@ -1,0 +1,178 @@
+#!/usr/bin/env python3
+"""Reference decoder of a whole mocarc archive (spec/FORMAT.md §4, §8), h5py + numpy + zstandard only.
+
+    decode_archive.py ARCHIVE OUTPUT.csv [--check-fixity]
+
+Opens the archive with h5py, checks format_name and the major version (spec §6, §7), reads the presence mask
+from /recording/gaps, the layout from /codec and /codec/params, decodes every segment with the scheme's
+reference decoder (mocarc_dct.py or study_fft.py, beside this file) and writes mocarc's plain CSV
+(spec/CSV.md): `frame,time,<name>_X,<name>_Y,<name>_Z,...`, a blank field for a missing sample, every value
+printed with repr() (shortest round trip). With --check-fixity it also recomputes every object's
+fixity_sha256 (spec §8.1) and the decoded-content sums (spec §8.2), and fails on a difference.
+Exit status: 0 ok, 1 damaged, 3 not a readable mocarc archive of major version 1.
+"""
+import hashlib
+import math
+import os
+import struct
+import sys
+
+import h5py
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import mocarc_dct  # noqa: E402
+import study_fft  # noqa: E402
+
+
+def text(v):
+    return v.decode("utf-8") if isinstance(v, (bytes, np.bytes_)) else str(v)
+
+
+# ---- spec §8.1: the canonical serialisation of one object ----
+def _u64(v):
+    return struct.pack("<Q", v & 0xFFFFFFFFFFFFFFFF)
+
+
+def _text(b):
+    return _u64(len(b)) + b
+
+
+def _attr_bytes(obj, name):
+    a = obj.attrs.get_id(name.encode())
+    t = a.get_type()
+    v = obj.attrs[name]
+    out = _text(name.encode())
+    scalar = a.shape == () or int(np.prod(a.shape)) == 1
+    if scalar and isinstance(t, h5py.h5t.TypeStringID):
+        b = v if isinstance(v, bytes) else (v.encode() if isinstance(v, str) else bytes(np.asarray(v).item()))
+        return out + b"S" + _text(b.split(b"\0")[0])
+    if scalar and isinstance(t, h5py.h5t.TypeIntegerID):
+        signed = t.get_sign() == h5py.h5t.SGN_2
+        return out + b"I" + bytes([t.get_size(), 1 if signed else 0]) + _u64(int(np.asarray(v).item()))
+    if scalar and isinstance(t, h5py.h5t.TypeFloatID):
+        return out + b"F" + bytes([t.get_size()]) + struct.pack("<d", float(np.asarray(v).item()))
+    raw = np.asarray(v).tobytes()
+    return out + b"R" + bytes([t.get_class()]) + _u64(t.get_size()) + _u64(int(np.prod(a.shape))) + raw
+
+
+def fixity_digest(f, path):
+    obj = f[path]
+    h = hashlib.sha256()
+    h.update(b"mocarc-fixity-1\0" + _text(path.encode()))
+    is_group = isinstance(obj, h5py.Group)
+    h.update(b"G" if is_group else b"D")
+    names = sorted((n for n in obj.attrs.keys() if n != "fixity_sha256"), key=lambda n: n.encode())
+    h.update(_u64(len(names)))
+    for n in names:
+        h.update(_attr_bytes(obj, n))
+    if is_group:
+        links = sorted((n.encode() for n in obj.keys()))
+        h.update(_u64(len(links)))
+        for n in links:
+            h.update(_text(n))
+    else:
+        t = obj.id.get_type()
+        cls = t.get_class()
+        signed = isinstance(t, h5py.h5t.TypeIntegerID) and t.get_sign() == h5py.h5t.SGN_2
+        h.update(bytes([cls]) + _u64(t.get_size()) + bytes([1 if signed else 0, len(obj.shape)]))
+        for d in obj.shape:
+            h.update(_u64(d))
+        if obj.size:
+            data = obj[()]
+            if isinstance(t, (h5py.h5t.TypeIntegerID, h5py.h5t.TypeFloatID)):
+                data = np.asarray(data).astype(np.asarray(data).dtype.newbyteorder("<"))
+            h.update(np.ascontiguousarray(data).tobytes())
+    return h.hexdigest()
+
+
+def check_fixity(f):
+    bad = []
+    paths = ["/"]
+    f.visit(lambda n: paths.append("/" + n))
+    for p in paths:
+        stored = f[p].attrs.get("fixity_sha256")
+        if stored is None or text(stored) != fixity_digest(f, p):
+            bad.append(p)
+    return bad
+
+
+def main(argv):
+    if len(argv) < 3:
+        print(__doc__)
+        return 2
+    path, out = argv[1], argv[2]
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        print("%s: not an HDF5 file: %s" % (path, e), file=sys.stderr)
+        return 3
+    if text(f.attrs.get("format_name", b"")) != "mocarc":
+        print("%s: not a mocarc archive" % path, file=sys.stderr)
+        return 3
+    version = text(f.attrs["format_version"])
+    if int(version.split(".")[0]) != 1:
+        print("%s: format %s, this decoder reads 1.x" % (path, version), file=sys.stderr)
+        return 3
+    rec = f["recording"]
+    nf, nm = int(rec.attrs["n_frames"]), int(rec.attrs["n_markers"])
+    rate = float(rec.attrs["rate_hz"])
+    names = [text(n) for n in rec["marker_names"][()]]
+    present = np.ones((nf, nm), dtype=bool)
+    for m, f0, n in rec["gaps"][()].reshape(-1, 3):
+        present[f0:f0 + n, m] = False
+    codec = f["codec"]
+    scheme = text(codec.attrs["scheme"])
+    L = int(codec.attrs["block_frames"])
+    K = int(codec.attrs["n_blocks"])
+    C = int(codec.attrs["n_channels"])
+    params = {k: (text(v) if isinstance(v, (bytes, np.bytes_, str)) else v.item()) for k, v in codec["params"].attrs.items()
+              if k != "fixity_sha256"}
+    index = codec["segment_index"][()]
+    payload = codec["payload"][()].tobytes()
+
+    def segment(c, b):
+        s = c * K + b
+        return payload[int(index[s]):int(index[s + 1])]
+
+    x = np.zeros((C, nf))
+    for c in range(C):
+        if scheme == "mocarc-dct":
+            for b in range(K):
+                f0, f1 = b * L, min(nf, (b + 1) * L)
+                x[c, f0:f1] = mocarc_dct.decode_segment(segment(c, b), f1 - f0, float(params["bound"]))
+        elif scheme == "study-fft":
+            p = dict(params, n_frames=nf, block_frames=L, n_blocks=K, n_channels=C)
+            x[c] = study_fft.decode_channel(p, lambda b, c=c: segment(c, b))
+        else:
+            print("%s: unknown scheme %s" % (path, scheme), file=sys.stderr)
+            return 3
+    status = 0
+    if "--check-fixity" in argv:
+        bad = check_fixity(f)
+        for p in bad:
+            print("%s: %s: digest mismatch" % (path, p), file=sys.stderr)
+        sums = codec["decoded_sums"][()]
+        for c in range(C):
+            v = x[c][present[:, c // 3]]
+            s, q = float(np.sum(v)), float(np.sum(v * v))
+            big = max(abs(q), abs(sums[c, 1]))
+            if abs(s - sums[c, 0]) > 1e-9 * math.sqrt(len(v) * big) or abs(q - sums[c, 1]) > 1e-9 * big:
+                print("%s: marker %s: decoded content differs" % (path, names[c // 3]), file=sys.stderr)
+                bad.append(c)
+        status = 1 if bad else 0
+    first = int(rec.attrs["first_frame"])
+    with open(out, "w") as fh:
+        fh.write("# rate_hz: %r\n# units: %s\n# first_frame: %d\n" % (rate, text(rec.attrs["units"]), first))
+        fh.write("frame,time," + ",".join("%s_%s" % (n, a) for n in names for a in "XYZ") + "\n")
+        for fr in range(nf):
+            row = [str(first + fr), repr(fr / rate)]
+            for m in range(nm):
+                for a in range(3):
+                    row.append(repr(float(x[3 * m + a, fr])) if present[fr, m] else "")
+            fh.write(",".join(row) + "\n")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Regenerates the golden archives of the current format version in tests/golden/v<VERSION>/, with their
+# expected decoded output (<name>.expected.csv, shortest round-trip numbers) and inspect facts
+# (<name>.inspect.json). golden_test.cpp decodes every archive under tests/golden/ in every test run.
+#
+# Run it ONLY when a new format version is released (then keep the old folders: they are decoded for as long
+# as the project exists), or, before a version is released, when its bitstream changes (e.g. a codec change
+# on the unreleased version: the codec engineer reruns it and commits the result). Never regenerate the
+# archives of a released version: if they stop decoding, the reader is wrong.
+#
+# Usage: tests/golden/make_golden.sh [path/to/mocarc]      (default build/bin/mocarc)
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+M="${1:-$root/build/bin/mocarc}"
+version="$(sed -n 's/.*kVersion = "\(.*\)";/\1/p' "$root/libarchive_fmt/include/mocarc/format.hpp")"
+out="$here/v$version"
+src="$here/sources"
+mkdir -p "$out" "$src"
+tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
+
+# Sources (made once, then kept, so the goldens of a version always come from the same inputs).
+if [ ! -f "$src/synthetic.trc" ]; then
+  python3 - "$src/synthetic.trc" <<'PY'
+import math, sys
+n, rate = 400, 100
+with open(sys.argv[1], "w") as f:
+    f.write("PathFileType\t4\t(X/Y/Z)\tsynthetic.trc\n")
+    f.write("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n")
+    f.write("%d\t%d\t%d\t3\tmm\t%d\t1\t%d\n" % (rate, rate, n, rate, n))
+    f.write("Frame#\tTime\tP\t\t\tQ\t\t\tR\t\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\tX3\tY3\tZ3\n\n")
+    for i in range(n):
+        t = i / rate
+        row = [str(i + 1), "%.2f" % t]
+        for m in range(3):
+            if m == 1 and 100 <= i < 130:
+                row += ["", "", ""]
+            else:
+                row += ["%.5f" % (500 + 100 * math.sin(t * (1 + m))), "%.5f" % (900 + 40 * math.cos(2 * t + m)),
+                        "%.5f" % (300 + 10 * t * t)]
+        f.write("\t".join(row) + "\n")
+PY
+fi
+if [ ! -f "$src/cmu_85_02_slice.trc" ]; then
+  "$M" pack "$root/samples/cmu_85_02_dance.c3d" -o "$tmp/fine.mocarc" --max-error 0.001 >/dev/null
+  "$M" unpack "$tmp/fine.mocarc" -o "$src/cmu_85_02_slice.trc" --from 1 --to 3 >/dev/null
+fi
+
+make() {  # name source [pack options]
+  local name="$1" input="$2"; shift 2
+  rm -f "$out/$name".*
+  "$M" pack "$input" -o "$out/$name.mocarc" --meta title="mocarc golden archive $name" "$@" >/dev/null
+  "$M" unpack "$out/$name.mocarc" -o "$out/$name.expected.csv" >/dev/null
+  "$M" inspect --json "$out/$name.mocarc" >"$out/$name.inspect.json"
+  echo "golden: $out/$name.mocarc ($(stat -c %s "$out/$name.mocarc") bytes)"
+}
+make synthetic-mocarc-dct "$src/synthetic.trc" --scheme mocarc-dct --max-error 0.05
+make synthetic-study-fft "$src/synthetic.trc" --scheme study-fft --window 128 --overlap 32 --max-error 0.5
+make cmu-slice-mocarc-dct "$src/cmu_85_02_slice.trc" --scheme mocarc-dct --max-error 0.5
+make cmu-slice-study-fft "$src/cmu_85_02_slice.trc" --scheme study-fft --window 64 --max-error 1
+make eb015pi-mocarc-dct "$root/samples/Eb015pi.c3d" --scheme mocarc-dct --max-error 0.5
