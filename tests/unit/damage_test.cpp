@@ -143,7 +143,9 @@ TEST(Damage, CliOnDamagedArchives) {
       const std::string out = dir.file("out" + std::to_string(i) + ".csv");
       auto u = test::run_mocarc("unpack " + test::q(bad) + " -o " + test::q(out));
       EXPECT_TRUE(u.exit_code == 1 || u.exit_code == 3 || (u.exit_code == 0 && flip)) << u.exit_code << u.err;
-      if (u.exit_code != 0) EXPECT_FALSE(std::filesystem::exists(out));
+      if (u.exit_code != 0) {
+        EXPECT_FALSE(std::filesystem::exists(out));
+      }
       std::filesystem::remove(out);
     }
   }

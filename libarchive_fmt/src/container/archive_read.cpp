@@ -237,6 +237,11 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     auto gaps = need(h5::read_numeric_dataset<std::uint32_t>(r, "gaps", H5T_NATIVE_UINT32, 3 * (S.n_frames * n_markers + 1)),
                      "/recording/gaps");
     if (!gaps) return gaps.error();
+    {
+      h5::Handle gd(H5Dopen2(r, "gaps", H5P_DEFAULT));
+      auto gdims = h5::dataset_dims(gd.get());
+      if (!gdims || gdims->size() != 2 || (*gdims)[1] != 3) return impl->fail("/recording/gaps does not have the shape [G, 3]");
+    }
     if (gaps->size() % 3 != 0) return impl->fail("/recording/gaps does not have 3 columns");
     if (!layout::apply_gap_intervals(*gaps, S.n_frames, n_markers, impl->valid))
       return impl->fail("/recording/gaps has a row outside the recording");
