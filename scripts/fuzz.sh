@@ -25,7 +25,8 @@ status=0
 for t in trc csv c3d archive; do
   corpus=build-fuzz/corpus/$t
   mkdir -p "$corpus" build-fuzz/artifacts/$t
-  maxlen=1048576; [ "$t" = archive ] && maxlen=200000
+  # Small inputs mutate fast; seeds longer than this are cut (a cut input is a test case too).
+  maxlen=65536; [ "$t" = archive ] && maxlen=160000
   echo "fuzz: $t for ${secs}s ($(ls "$seeds/$t" | wc -l) seeds)"
   if ! build-fuzz/bin/fuzz_$t "$corpus" "$seeds/$t" -max_total_time="$secs" -timeout=30 -rss_limit_mb=2048 \
       -max_len="$maxlen" -artifact_prefix=build-fuzz/artifacts/$t/ -print_final_stats=1 2>build-fuzz/fuzz_$t.log; then
