@@ -193,7 +193,7 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
   // Metadata (all text attributes, in creation order).
   if (h5::exists(f, format::kMetadataGroup)) {
     h5::Handle g(H5Gopen2(f, format::kMetadataGroup, H5P_DEFAULT));
-    auto attrs = need(h5::read_all_attrs(g.get()), "/metadata");
+    auto attrs = need(h5::read_all_attrs(g.get(), fixity::kAttr), "/metadata");
     if (!attrs) return attrs.error();
     for (auto& [k, v] : *attrs)
       S.metadata.emplace_back(k, v.kind == h5::AttrValue::Kind::string ? v.s
@@ -249,7 +249,7 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     if (H5Lexists(r, "properties", H5P_DEFAULT) > 0) {
       h5::Handle pg(H5Gopen2(r, "properties", H5P_DEFAULT));
       if (!pg.valid()) return impl->fail("/recording/properties is not a group");
-      auto attrs = need(h5::read_all_attrs(pg.get()), "/recording/properties");
+      auto attrs = need(h5::read_all_attrs(pg.get(), fixity::kAttr), "/recording/properties");
       if (!attrs) return attrs.error();
       for (auto& [k, v] : *attrs) {
         if (v.kind != h5::AttrValue::Kind::string) return impl->fail("/recording/properties/" + k + " is not text");
@@ -321,7 +321,7 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     S.coefficients_kept = ck ? static_cast<std::uint64_t>(*ck) : 0;
     if (!h5::exists(f, format::kCodecParamsGroup)) return impl->fail("the /codec/params group is missing");
     h5::Handle p(H5Gopen2(f, format::kCodecParamsGroup, H5P_DEFAULT));
-    auto attrs = need(h5::read_all_attrs(p.get()), "/codec/params");
+    auto attrs = need(h5::read_all_attrs(p.get(), fixity::kAttr), "/codec/params");
     if (!attrs) return attrs.error();
     for (auto& [k, a] : *attrs) {
       if (a.kind == h5::AttrValue::Kind::string) L.params.emplace_back(k, a.s);

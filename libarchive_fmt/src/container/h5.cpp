@@ -209,7 +209,7 @@ Result<std::int64_t> read_int_attr(hid_t obj, const char* name) {
   return read_scalar_attr<std::int64_t>(obj, name, H5T_NATIVE_INT64, H5T_INTEGER, "an integer");
 }
 
-Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj) {
+Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj, const char* skip) {
   H5O_info_t info;
   if (H5Oget_info2(obj, &info, H5O_INFO_NUM_ATTRS) < 0) return input_error("cannot list attributes");
   if (info.num_attrs > 100000) return input_error("implausibly many attributes");
@@ -219,6 +219,7 @@ Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj)
     if (H5Aget_name_by_idx(obj, ".", H5_INDEX_CRT_ORDER, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0 &&
         H5Aget_name_by_idx(obj, ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0)
       return input_error("cannot read an attribute name");
+    if (skip && std::strcmp(name, skip) == 0) continue;
     Handle a(H5Aopen(obj, name, H5P_DEFAULT));
     Handle ft(H5Aget_type(a.get()));
     AttrValue v;

@@ -72,7 +72,8 @@ struct AttrValue {
   std::int64_t i = 0;
   double d = 0;
 };
-Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj);
+// `skip`: an attribute name to leave out (the fixity digest, which is not part of the values it covers).
+Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj, const char* skip = nullptr);
 Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols = nullptr);
 // Dimensions of a dataset (rank <= 2 enforced by callers).
 Result<std::vector<hsize_t>> dataset_dims(hid_t dset);
