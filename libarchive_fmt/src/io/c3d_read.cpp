@@ -280,6 +280,11 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
     warn("The header's frame range " + std::to_string(first_h) + ".." + std::to_string(last_h) + " (" +
          std::to_string(header_frames) + " frames) differs from " + frames_source + " (" + std::to_string(frames) +
          " frames); using " + frames_source + ".");
+  if (frames > available + 1)
+    // A file cut short. One missing frame is tolerated: real exports declare one frame more than they hold
+    // (c3d.org Dance.c3d and Dance1.c3d); more means the file was truncated, and nothing of it is trusted.
+    return fail("the file is truncated: " + frames_source + " says " + std::to_string(frames) +
+                " frames but the data section holds only " + std::to_string(available) + " whole frames");
   if (frames > available) {
     warn(frames_source + " says " + std::to_string(frames) + " frames but the data section holds only " +
          std::to_string(available) + " whole frames; reading " + std::to_string(available) + ".");
