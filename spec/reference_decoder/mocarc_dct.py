@@ -83,15 +83,19 @@ INIT_PROBS = [
     1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
     1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
     1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
-    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 364, 425, 633, 938,
+    1141, 1133, 1130, 1225, 1481, 2017, 1843, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
 ]
 
 
-# spec §5.2: the model table; offsets into one flat list of 937 probabilities.
+# spec §5.2: the model table; offsets into one flat list of 1004 probabilities.
 def _layout():
     sizes = [("zero", BANDS * CLASSES), ("gt1", 4 * CLASSES), ("gt2", 4 * CLASSES), ("rest", CLASSES * GAMMA_LEN),
              ("count", GAMMA_LEN), ("dc_zero", 1), ("dc", GAMMA_LEN), ("ncorr", GAMMA_LEN), ("gap", GAMMA_LEN),
-             ("cmag", GAMMA_LEN)]
+             ("cmag", GAMMA_LEN), ("csign", 3), ("gap_run", GAMMA_LEN)]
     off, o = {}, 0
     for name, size in sizes:
         off[name] = o
@@ -256,15 +260,22 @@ def decode_segment(data, n, bound):
         prev2, prev1 = prev1, min(a, 1 << 20)
     if K >= 1 and q[K - 1] == 0:
         raise ValueError("last coded coefficient is zero")
-    n_corr = _gamma(rc, probs, OFFSET["ncorr"]) - 1                       # spec §6.3
+    n_corr = _gamma(rc, probs, OFFSET["ncorr"]) - 1                       # spec §4 step 5
     if n_corr > n:
         raise ValueError("correction count out of range")
-    corrections, nxt = [], 0
-    for _ in range(n_corr):
-        frame = nxt + _gamma(rc, probs, OFFSET["gap"]) - 1
+    corrections, nxt, run = [], 0, False
+    for i in range(n_corr):                                               # spec §4 step 6
+        g = _gamma(rc, probs, OFFSET["gap_run" if run else "gap"]) - 1
+        frame = nxt + g
         if frame >= n:
             raise ValueError("correction position out of range")
-        neg = rc.direct(1)
+        run = i > 0 and g == 0
+        if i == 0:
+            neg = rc.direct(1)
+        else:
+            prev_frame, prev_v = corrections[-1]
+            differs = rc.bit(probs, OFFSET["csign"] + min(frame - prev_frame, 3) - 1)
+            neg = (prev_v < 0) != bool(differs)
         v = _gamma(rc, probs, OFFSET["cmag"])
         corrections.append((frame, -v if neg else v))
         nxt = frame + 1

@@ -202,6 +202,12 @@ TEST(MocarcDct, RejectsBadLayouts) {
   bad = *enc;
   bad.layout.params = {{"version", std::int64_t{99}}, {"bound", 0.5}};
   EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());
+  // Version 1 (unreleased, superseded by v2's correction contexts) is rejected by name, not misdecoded.
+  bad = *enc;
+  bad.layout.params = {{"version", std::int64_t{1}}, {"bound", 0.5}};
+  auto v1 = decode_all(dct_scheme(), bad);
+  ASSERT_FALSE(v1.ok());
+  EXPECT_NE(v1.error().message.find("version 1 is not supported"), std::string::npos) << v1.error().message;
   bad = *enc;
   bad.layout.block_frames = 0;
   EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());

@@ -182,7 +182,8 @@ Result<LayoutCheck> check_layout(const EncodedLayout& L) {
   auto version = param_int(L.params, "version");
   if (!version) return version.error();
   if (*version != kFormatVersion)
-    return verification_error("mocarc-dct version " + std::to_string(*version) + " is not supported");
+    return verification_error("mocarc-dct bitstream version " + std::to_string(*version) +
+                              " is not supported (this decoder reads version " + std::to_string(kFormatVersion) + " only)");
   auto bound = param_double(L.params, "bound");
   if (!bound) return bound.error();
   if (!(std::isfinite(*bound) && *bound > 0)) return verification_error("mocarc-dct parameter 'bound' is not > 0");

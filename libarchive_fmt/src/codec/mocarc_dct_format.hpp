@@ -13,7 +13,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 1;       // spec §2: params "version"
+inline constexpr std::int64_t kFormatVersion = 2;       // spec §2: params "version" (v1 is not decoded: never released)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
@@ -37,6 +37,8 @@ struct Models {
   std::uint16_t ncorr[kGammaLen];             // gamma prefix of the number of corrections + 1
   std::uint16_t gap[kGammaLen];               // gamma prefix of the run before a correction + 1
   std::uint16_t cmag[kGammaLen];              // gamma prefix of |correction|
+  std::uint16_t csign[3];                     // correction sign differs from the previous one's, by distance 1, 2, >= 3
+  std::uint16_t gap_run[kGammaLen];           // gap prefix when the previous correction directly followed its predecessor
   void reset();
 };
 

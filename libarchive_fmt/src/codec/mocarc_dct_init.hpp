@@ -2,6 +2,7 @@
 // Appendix A: the same table). P(bit = 0) in units of 1/2048, in the order of the fields of Models.
 // Derived once from bit counts of the encoder on choreonet/14, choreonet/ll_lb_06_2 and mocaprecovery/85_12 at
 // 0.1, 0.5 and 1.0 mm: p = clamp(round(2048 (n0 + 1) / (n0 + n1 + 2)), 31, 2017); models never used stay 1024.
+// Format v2 appended csign (1024 each) and gap_run (a copy of gap's values); both adapt within ~20 corrections.
 // Part of the format: changing any value changes the bitstream.
 #pragma once
 
@@ -9,7 +10,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::uint16_t kInitProbs[937] = {
+inline constexpr std::uint16_t kInitProbs[1004] = {
     31, 1024, 1024, 1024, 1024, 1024, 1024, 512, 256, 512, 341, 158, 73, 31, 1024, 1024,
     1024, 1024, 683, 683, 31, 1024, 1024, 1024, 1024, 512, 228, 31, 1024, 1024, 1024, 1024,
     410, 146, 31, 1024, 1024, 1024, 683, 228, 171, 31, 1024, 1024, 683, 512, 158, 50,
@@ -68,7 +69,11 @@ inline constexpr std::uint16_t kInitProbs[937] = {
     1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
     1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
     1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
-    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 364, 425, 633, 938,
+    1141, 1133, 1130, 1225, 1481, 2017, 1843, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
 };
 
 }  // namespace mocarc::detail::dct

@@ -53,6 +53,9 @@ void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
   return !rc.overrun();
 }
 
+// spec §4 step 6: sign model of a correction d >= 1 frames after the previous one.
+inline unsigned sign_distance(std::uint64_t d) { return d >= 3 ? 2u : static_cast<unsigned>(d - 1); }
+
 constexpr std::uint64_t kMaxMagnitude = std::uint64_t{1} << 62;  // spec §4: |values| < 2^62
 
 std::uint64_t magnitude(std::int64_t v) {
@@ -97,11 +100,23 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
     prev1 = std::min<std::uint64_t>(a, 1u << 20);
   }
   put_gamma(rc, m.ncorr, s.corrections.size() + 1);
+  // spec §4 step 6: corrections cluster (31 % follow one at the previous frame) and their signs correlate
+  // (same sign at distance 1 in 79 %, opposite at distance 2 in 86 %): gap models by whether the previous
+  // correction followed its predecessor, sign relative to the previous correction's by distance.
   std::uint64_t next = 0;  // first frame a correction may be at
-  for (const auto& [frame, v] : s.corrections) {
-    put_gamma(rc, m.gap, frame - next + 1);
-    rc.encode_direct(v < 0, 1);
+  bool run = false;        // the previous correction's gap was 0 and it was not the first
+  for (std::size_t i = 0; i < s.corrections.size(); ++i) {
+    const auto [frame, v] = s.corrections[i];
+    const std::uint64_t g = frame - next;
+    put_gamma(rc, run ? m.gap_run : m.gap, g + 1);
+    if (i == 0) {
+      rc.encode_direct(v < 0, 1);
+    } else {
+      const auto [pframe, pv] = s.corrections[i - 1];
+      rc.encode_bit(m.csign[sign_distance(frame - pframe)], (v < 0) != (pv < 0));
+    }
     put_gamma(rc, m.cmag, magnitude(v));
+    run = i > 0 && g == 0;
     next = std::uint64_t{frame} + 1;
   }
   rc.finish();
@@ -172,11 +187,15 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   const std::size_t n_corr = static_cast<std::size_t>(v - 1);
   s.corrections.reserve(n_corr);
   std::uint64_t next = 0;
+  bool run = false, prev_neg = false;
   for (std::size_t i = 0; i < n_corr; ++i) {
-    if (!get_gamma(rc, m.gap, v) || v - 1 >= n - std::min<std::uint64_t>(next, n))
+    if (!get_gamma(rc, run ? m.gap_run : m.gap, v) || v - 1 >= n - std::min<std::uint64_t>(next, n))
       return verification_error("mocarc-dct segment: correction position out of range");
     const std::uint64_t frame = next + (v - 1);
-    const bool neg = rc.decode_direct(1) != 0;
+    run = i > 0 && v == 1;
+    const bool neg = i == 0 ? rc.decode_direct(1) != 0
+                            : (rc.decode_bit(m.csign[sign_distance(frame - s.corrections.back().first)]) != 0) != prev_neg;
+    prev_neg = neg;
     if (!get_gamma(rc, m.cmag, v) || v >= kMaxMagnitude)
       return verification_error("mocarc-dct segment: correction out of range");
     s.corrections.emplace_back(static_cast<std::uint32_t>(frame),

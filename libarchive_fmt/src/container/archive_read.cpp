@@ -252,6 +252,7 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
       auto attrs = need(h5::read_all_attrs(pg.get()), "/recording/properties");
       if (!attrs) return attrs.error();
       for (auto& [k, v] : *attrs) {
+        if (k == fixity::kAttr) continue;  // the writer's fixity pass tags every group, this one too: not a property
         if (v.kind != h5::AttrValue::Kind::string) return impl->fail("/recording/properties/" + k + " is not text");
         S.properties.emplace_back(k, v.s);
       }
