@@ -242,9 +242,9 @@ def decode_segment(data, n, bound):
             if a >= MAX_MAGNITUDE:
                 raise ValueError("DC out of range")
             q[0] = -a if neg else a
-    prev1 = prev2 = 0
+    prev1 = prev2 = prev3 = prev4 = 0
     for k in range(1, K):
-        band, cls = coefficient_band(k), magnitude_class(prev1 + prev2)
+        band, cls = coefficient_band(k), magnitude_class(prev1 + (prev2 + prev3 + prev4 + 1) // 2)  # spec §6.1
         a = 0
         if rc.bit(probs, OFFSET["zero"] + band * CLASSES + cls):
             neg = rc.direct(1)
@@ -257,7 +257,7 @@ def decode_segment(data, n, bound):
                     if a - 2 >= MAX_MAGNITUDE:
                         raise ValueError("coefficient out of range")
             q[k] = -a if neg else a
-        prev2, prev1 = prev1, min(a, 1 << 20)
+        prev4, prev3, prev2, prev1 = prev3, prev2, prev1, min(a, 1 << 20)
     if K >= 1 and q[K - 1] == 0:
         raise ValueError("last coded coefficient is zero")
     n_corr = _gamma(rc, probs, OFFSET["ncorr"]) - 1                       # spec §4 step 5

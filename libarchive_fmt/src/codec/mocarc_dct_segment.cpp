@@ -56,6 +56,12 @@ void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
 // spec §4 step 6: sign model of a correction d >= 1 frames after the previous one.
 inline unsigned sign_distance(std::uint64_t d) { return d >= 3 ? 2u : static_cast<unsigned>(d - 1); }
 
+// spec §6.1: the context sum of the previous magnitudes a1 = a[k-1] ... a4 = a[k-4] (DC excluded). v2 looks
+// four back (v1: a1 + a2): 0.5 mm 2.028 -> 2.013 bits/coord on the dance files (bench/README.md).
+inline std::uint64_t context_sum(std::uint64_t a1, std::uint64_t a2, std::uint64_t a3, std::uint64_t a4) {
+  return a1 + (a2 + a3 + a4 + 1) / 2;
+}
+
 constexpr std::uint64_t kMaxMagnitude = std::uint64_t{1} << 62;  // spec §4: |values| < 2^62
 
 std::uint64_t magnitude(std::int64_t v) {
@@ -81,10 +87,10 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
       put_gamma(rc, m.dc, magnitude(q0));
     }
   }
-  std::uint64_t prev1 = 0, prev2 = 0;  // |q_{k-1}|, |q_{k-2}|, DC excluded (spec §6.1)
+  std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;  // |q_{k-1}| ... |q_{k-4}|, DC excluded (spec §6.1)
   for (std::size_t k = 1; k < K; ++k) {
     const std::int64_t q = s.coefficients[k];
-    const unsigned band = coefficient_band(k), cls = magnitude_class(prev1 + prev2);
+    const unsigned band = coefficient_band(k), cls = magnitude_class(context_sum(prev1, prev2, prev3, prev4));
     const std::uint64_t a = magnitude(q);
     rc.encode_bit(m.zero[band * kClasses + cls], a != 0);
     if (a != 0) {
@@ -96,6 +102,8 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
         if (a > 2) put_gamma(rc, m.rest[cls], a - 2);
       }
     }
+    prev4 = prev3;
+    prev3 = prev2;
     prev2 = prev1;
     prev1 = std::min<std::uint64_t>(a, 1u << 20);
   }
@@ -155,9 +163,9 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     }
     s.coefficients[0] = q0;
   }
-  std::uint64_t prev1 = 0, prev2 = 0;
+  std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
   for (std::size_t k = 1; k < K; ++k) {
-    const unsigned band = coefficient_band(k), cls = magnitude_class(prev1 + prev2);
+    const unsigned band = coefficient_band(k), cls = magnitude_class(context_sum(prev1, prev2, prev3, prev4));
     std::uint64_t a = 0;
     std::int64_t q = 0;
     if (rc.decode_bit(m.zero[band * kClasses + cls])) {
@@ -176,6 +184,8 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     }
     if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (coefficients)");
     s.coefficients[k] = q;
+    prev4 = prev3;
+    prev3 = prev2;
     prev2 = prev1;
     prev1 = std::min<std::uint64_t>(a, 1u << 20);
   }
