@@ -4,6 +4,7 @@
 // Channels are coded independently (no inter-channel prediction: measured to gain < 0.5 %, see bench/README.md),
 // so decoding a marker subset reads only that marker's segments.
 #include <algorithm>
+#include <numeric>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -95,12 +96,13 @@ void fill_gaps(std::span<double> x, std::span<const std::uint8_t> valid) {
 
 // Encodes one block: x (gaps filled), valid mask, into bytes whose decode is within `bound_seg` of x on
 // valid samples. base_bound and bound_shift give bound_seg exactly as the decoder computes it (spec §3).
-void encode_block(std::span<const double> x, std::span<const std::uint8_t> valid, double base_bound,
+// Returns the number of non-zero coefficients kept (the study's count; corrections are not coefficients).
+std::size_t encode_block(std::span<const double> x, std::span<const std::uint8_t> valid, double base_bound,
                   unsigned bound_shift, unsigned step_code, std::vector<std::uint8_t>& out) {
   const std::size_t n = x.size();
   if (std::none_of(valid.begin(), valid.end(), [](std::uint8_t v) { return v != 0; })) {
     out.push_back(kAllGapSegment);
-    return;
+    return 0;
   }
   SegmentSymbols s;
   s.bound_shift = bound_shift;
@@ -134,6 +136,8 @@ void encode_block(std::span<const double> x, std::span<const std::uint8_t> valid
     if (v != 0) s.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
   }
   write_segment(s, n, out);
+  return static_cast<std::size_t>(
+      std::count_if(s.coefficients.begin(), s.coefficients.end(), [](std::int64_t q) { return q != 0; }));
 }
 
 struct ChannelPlan {
@@ -158,7 +162,7 @@ class MocarcDct final : public Scheme {
 
  private:
   void encode_channel(const ChannelSet& cs, std::size_t c, const EncodedLayout& L, double base_bound,
-                      const ChannelPlan& plan, EncodedSet& set) const {
+                      const ChannelPlan& plan, EncodedSet& set, std::vector<std::size_t>& kept) const {
     std::vector<double> x(cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames),
                           cs.x.begin() + static_cast<std::ptrdiff_t>((c + 1) * cs.n_frames));
     const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames, cs.n_frames);
@@ -168,7 +172,8 @@ class MocarcDct final : public Scheme {
       fill_gaps(xb, valid.subspan(f0, f1 - f0));
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
       seg.clear();
-      encode_block(xb, valid.subspan(f0, f1 - f0), base_bound, plan.bound_shift, plan.step_code, seg);
+      kept[c * L.n_blocks + b] =
+          encode_block(xb, valid.subspan(f0, f1 - f0), base_bound, plan.bound_shift, plan.step_code, seg);
     }
   }
 };
@@ -207,6 +212,7 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   L.block_frames = kDefaultBlockFrames;
   L.n_blocks = (cs.n_frames + L.block_frames - 1) / L.block_frames;
   set.segments.resize(L.n_channels * L.n_blocks);
+  std::vector<std::size_t> kept(L.n_channels * L.n_blocks, 0);  // non-zero coefficients per segment
 
   // Per channel: the largest |x| (float32 margin) and, for error-rate targets, mean(1/|x|).
   std::vector<double> max_abs(cs.n_channels, 0.0), mean_inv(cs.n_channels, 0.0);
@@ -265,13 +271,13 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   auto run = [&](const std::vector<std::size_t>& chans) {
     const unsigned threads = std::max(1u, std::min<unsigned>(options.threads, static_cast<unsigned>(chans.size())));
     if (threads == 1) {
-      for (std::size_t c : chans) encode_channel(cs, c, L, base_bound, plans[c], set);
+      for (std::size_t c : chans) encode_channel(cs, c, L, base_bound, plans[c], set, kept);
       return;
     }
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t)
       pool.emplace_back([&, t] {
-        for (std::size_t i = t; i < chans.size(); i += threads) encode_channel(cs, chans[i], L, base_bound, plans[chans[i]], set);
+        for (std::size_t i = t; i < chans.size(); i += threads) encode_channel(cs, chans[i], L, base_bound, plans[chans[i]], set, kept);
       });
     for (auto& th : pool) th.join();
   };
@@ -301,9 +307,7 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     for (std::size_t c : todo) plans[c].step_code = plans[c].step_code > 32 ? plans[c].step_code - 32 : 0;
     run(todo);
   }
-  std::uint64_t kept = 0;
-  for (const auto& seg : set.segments) kept += seg.size() > 1 ? 1 : 0;
-  set.coefficients_kept = kept;
+  set.coefficients_kept = std::accumulate(kept.begin(), kept.end(), std::uint64_t{0});
   return set;
 }
 
