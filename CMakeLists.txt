@@ -17,7 +17,7 @@ option(MOCARC_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 add_library(mocarc_warnings INTERFACE)
-target_compile_options(mocarc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Wno-restrict)
+target_compile_options(mocarc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 if(MOCARC_WERROR)
   target_compile_options(mocarc_warnings INTERFACE -Werror)
 endif()
