@@ -1,5 +1,5 @@
 # mocarc_bench: codec size/speed comparison on ../shared/data (bench/README.md). Not a test: ctest never runs it.
 find_package(zfp CONFIG REQUIRED)  # Debian libzfp-dev: /usr/lib/x86_64-linux-gnu/cmake/zfp
 add_executable(mocarc_bench mocarc_bench.cpp)
-target_link_libraries(mocarc_bench PRIVATE mocarc::archive_fmt zfp::zfp zstd::libzstd_shared mocarc_warnings)
+target_link_libraries(mocarc_bench PRIVATE mocarc::archive_fmt zfp::zfp mocarc_deps mocarc_warnings)
 target_compile_definitions(mocarc_bench PRIVATE MOCARC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

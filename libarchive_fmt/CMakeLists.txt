@@ -6,7 +6,6 @@ add_library(mocarc::archive_fmt ALIAS archive_fmt)
 target_include_directories(archive_fmt
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_include_directories(archive_fmt SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(archive_fmt
-  PRIVATE mocarc_warnings PkgConfig::FFTW3 PkgConfig::CAIRO zstd::libzstd_shared ${HDF5_C_LIBRARIES} OpenSSL::Crypto)
+  PRIVATE mocarc_warnings mocarc_deps)
 target_compile_definitions(archive_fmt PRIVATE MOCARC_VERSION="${PROJECT_VERSION}" ${HDF5_DEFINITIONS})

@@ -6,7 +6,7 @@ file(GLOB MOCARC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit
 add_executable(mocarc_tests ${MOCARC_TEST_SOURCES})
 target_include_directories(mocarc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
 target_include_directories(mocarc_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(mocarc_tests PRIVATE mocarc::archive_fmt GTest::gtest_main ${HDF5_C_LIBRARIES} mocarc_warnings)
+target_link_libraries(mocarc_tests PRIVATE mocarc::archive_fmt GTest::gtest_main mocarc_deps mocarc_warnings)
 target_compile_definitions(mocarc_tests PRIVATE
   MOCARC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   MOCARC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

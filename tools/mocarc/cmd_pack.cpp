@@ -11,6 +11,7 @@
 #include "cli.hpp"
 #include "mocarc/files.hpp"
 #include "mocarc/recording_io.hpp"
+#include "mocarc/timing.hpp"
 
 namespace mocarc::cli {
 
@@ -76,8 +77,10 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
 
   ReadOptions ropt;
   ropt.zero_is_gap = !a.keep_zero;
+  timing::Scope t_read("pack: read input");
   auto rec = read_recording(a.input, ropt);
   if (!rec) return fail(rec.error());
+  t_read.stop();
 
   const std::string tmp = temporary_path_for(a.output);
   std::snprintf(g_tmp_path, sizeof g_tmp_path, "%s", tmp.c_str());
@@ -87,7 +90,9 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
     g_tmp_path[0] = 0;
     return fail(Error{packed.error().kind, a.output + ": " + packed.error().message});
   }
+  timing::Scope t_commit("pack: commit (fsync, rename)");
   Status st = commit_temporary(tmp, a.output);
+  t_commit.stop();
   g_tmp_path[0] = 0;
   if (!st) return fail(st.error());
   ArchiveSummary& summary = packed->summary;

@@ -4,6 +4,7 @@
 
 #include "cli.hpp"
 #include "mocarc/recording_io.hpp"
+#include "mocarc/timing.hpp"
 
 namespace mocarc::cli {
 
@@ -19,7 +20,9 @@ int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
   if (format_from_extension(a.output) == FileFormat::unknown)
     return fail(usage_error(a.output + ": unknown output type (use a .trc, .csv or .c3d name)"));
   if (Status st = check_output_path(a.output, a.force); !st) return fail(st.error());
+  timing::Scope t_open("unpack: open archive");
   auto reader = ArchiveReader::open(a.archive);
+  t_open.stop();
   if (!reader) return fail(reader.error());
   const ArchiveSummary& s = reader->summary();
   DecodeSelection sel;
@@ -38,9 +41,13 @@ int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
     sel.frame_end = std::min<std::size_t>(s.n_frames, static_cast<std::size_t>(std::ceil(a.to_s * s.rate_hz - 1e-9)));
   }
   if (sel.frame_end && *sel.frame_end <= sel.frame_begin) return fail(usage_error("--to must be after --from"));
+  timing::Scope t_decode("unpack: decode");
   auto rec = reader->decode(sel);
   if (!rec) return fail(rec.error());
+  t_decode.stop();
+  timing::Scope t_write("unpack: write output");
   if (Status st = write_recording(*rec, a.output); !st) return fail(st.error());
+  t_write.stop();
   if (a.json) {
     Json j = {{"archive", a.archive}, {"output", a.output}, {"markers", rec->n_markers()}, {"frames", rec->n_frames},
               {"first_frame", rec->first_frame}, {"rate_hz", rec->rate_hz}, {"units", rec->units}};

@@ -4,6 +4,7 @@
 
 #include "mocarc/c3d.hpp"
 #include "mocarc/pipeline.hpp"
+#include "mocarc/timing.hpp"
 
 namespace mocarc {
 
@@ -83,16 +84,22 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
     eo.target = {TargetKind::max_error_rate, s.target.value};
   }
   const auto t0 = std::chrono::steady_clock::now();
+  timing::Scope t_channels("pack: channels");
   const ChannelSet channels = channels_from_recording(rec);
+  t_channels.stop();
+  timing::Scope t_encode("pack: encode");
   auto encoded = scheme->encode(channels, eo);
   if (!encoded) return Error{encoded.error().kind, name + ": " + encoded.error().message};
   const double encode_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  t_encode.stop();
+  timing::Scope t_write("pack: write archive");
 
   ArchiveWriteInfo info;
   info.target = s.target;
   info.metadata = s.metadata;
   info.writer = s.writer;
   MOCARC_TRY(write_archive(tmp_path, rec, *encoded, info));
+  t_write.stop();
   auto fail = [&](const std::string& why) -> Error {
     std::remove(tmp_path.c_str());
     return verification_error(why);
@@ -100,12 +107,19 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
   // The promise (spec §5): decode the file just written, as unpack does, and check every present sample.
   PackResult out;
   {
+    timing::Scope t_open("pack: check: open");
     auto reader = ArchiveReader::open(tmp_path);
     if (!reader) return fail("the archive just written cannot be read back: " + reader.error().message);
+    t_open.stop();
+    timing::Scope t_decode("pack: check: decode");
     auto decoded = reader->decode();
     if (!decoded) return fail("the archive just written cannot be decoded: " + decoded.error().message);
+    t_decode.stop();
+    timing::Scope t_compare("pack: check: compare");
     out.checked = compare_recordings(rec, *decoded);
+    t_compare.stop();
     out.summary = reader->summary();
+    timing::Scope t_fixity("pack: check: fixity");
     // The fixity parts (spec §8) as verify will check them: the per-object digests, read back from the file,
     // and the decoded-content sums against this decode.
     std::vector<IntegrityCheck> checks = ArchiveReader::check_file_digests(tmp_path);
@@ -113,6 +127,7 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
     checks.insert(checks.end(), sums.begin(), sums.end());
     for (const auto& c : checks)
       if (!c.ok) return fail("the archive just written does not verify: " + c.message);
+    t_fixity.stop();
   }
   if (!out.checked.same_shape || !out.checked.same_gaps)
     return fail("the decoded archive differs from the recording: " + out.checked.mismatch);

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# End-to-end timing of the CLI: `mocarc pack` then `mocarc unpack` (to .c3d) of each recording, one process
+# per file as a user runs them, wall clock summed over the files. Prints MB of float32 coordinates, seconds
+# and MB/s for each phase. The issue's goal: ~25 MB in ten files packed in <= 1 s and unpacked in <= 0.5 s.
+#
+# Usage: bench/e2e.sh [--bound MM] [--mocarc PATH] [FILE...]
+#        (default: the ten largest dance and movement recordings of ../shared/data)
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+M="$root/build/bin/mocarc"; bound=0.5
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --bound) bound="$2"; shift 2;;
+    --mocarc) M="$2"; shift 2;;
+    *) break;;
+  esac
+done
+data="$root/../shared/data"
+if [ $# -eq 0 ]; then
+  set -- "$data"/choreonet/14.c3d "$data"/choreonet/15.c3d "$data"/choreonet/ll_lb_06_2.c3d \
+         "$data"/choreonet/mm_hez_03_1.c3d "$data"/choreonet/mm_tg_03_1.c3d "$data"/mocaprecovery/85_02.c3d \
+         "$data"/mocaprecovery/85_12.c3d "$data"/mocaprecovery/03_rolling.c3d "$data"/c3dorg/Dance1.c3d \
+         "$data"/kineticstoolkit/kinematics_tennis_serve.c3d
+fi
+tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
+now() { date +%s.%N; }
+calc() { awk "BEGIN { printf \"%.9f\", $1 }"; }
+pack_s=0; unpack_s=0; bytes=0; arch=0; i=0
+for f in "$@"; do
+  i=$((i + 1))
+  t0=$(now)
+  "$M" pack "$f" -o "$tmp/$i.mocarc" --max-error "$bound" --json > "$tmp/$i.json"
+  t1=$(now)
+  "$M" unpack "$tmp/$i.mocarc" -o "$tmp/$i.c3d" > /dev/null
+  t2=$(now)
+  read -r fb ab < <(/usr/bin/python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['sizes']; print(s['float32_bytes'], s['archive_bytes'])" "$tmp/$i.json" 2>/dev/null \
+                    || sed -n 's/.*"float32_bytes": \([0-9]*\).*/\1 0/p' "$tmp/$i.json")
+  bytes=$((bytes + fb)); arch=$((arch + ab))
+  pack_s=$(calc "$pack_s + $t1 - $t0"); unpack_s=$(calc "$unpack_s + $t2 - $t1")
+  printf '%-40s %8.3f MB  pack %6.3f s  unpack %6.3f s\n' "$(basename "$f")" "$(calc "$fb / 1e6")" \
+    "$(calc "$t1 - $t0")" "$(calc "$t2 - $t1")"
+done
+mb=$(calc "$bytes / 1e6")
+printf 'total: %d files, %.3f MB float32 coordinates, archives %.3f MB, bound %s mm\n' "$i" "$mb" "$(calc "$arch / 1e6")" "$bound"
+printf 'pack   %.3f s  (%.1f MB/s; 25 MB would take %.2f s)\n' "$pack_s" "$(calc "$mb / $pack_s")" "$(calc "25 * $pack_s / $mb")"
+printf 'unpack %.3f s  (%.1f MB/s; 25 MB would take %.2f s)\n' "$unpack_s" "$(calc "$mb / $unpack_s")" "$(calc "25 * $unpack_s / $mb")"
