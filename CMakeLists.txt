@@ -45,7 +45,7 @@ find_package(nlohmann_json CONFIG REQUIRED)
 # Debian libhdf5 alone loads curl, gnutls, krb5 and ldap (ros3 driver) and costs ~20 ms per process start,
 # which a batch of small packs/unpacks pays every time; the static archive pulls in only what mocarc calls.
 add_library(mocarc_deps INTERFACE)
-if(MOCARC_STATIC_DEPS)
+if(MOCARC_STATIC_DEPS AND NOT MOCARC_SANITIZE AND NOT MOCARC_FUZZ)  # checked builds keep the shared libraries
   get_filename_component(_hdf5_dir "${HDF5_C_LIBRARY_hdf5}" DIRECTORY)
   find_library(MOCARC_HDF5_STATIC NAMES libhdf5.a libhdf5_serial.a HINTS "${_hdf5_dir}" NO_DEFAULT_PATH)
   find_library(MOCARC_FFTW3_STATIC NAMES libfftw3.a HINTS ${FFTW3_LIBRARY_DIRS})
@@ -53,8 +53,7 @@ if(MOCARC_STATIC_DEPS)
   find_library(MOCARC_SZ_STATIC NAMES libsz.a)
   find_library(MOCARC_AEC_STATIC NAMES libaec.a)
   find_library(MOCARC_Z_STATIC NAMES libz.a)
-  pkg_check_modules(CAIRO_ST QUIET cairo)
-  find_library(MOCARC_CAIRO_STATIC NAMES libcairo.a HINTS ${CAIRO_LIBRARY_DIRS})
+    find_library(MOCARC_CAIRO_STATIC NAMES libcairo.a HINTS ${CAIRO_LIBRARY_DIRS})
   foreach(_v MOCARC_HDF5_STATIC MOCARC_FFTW3_STATIC MOCARC_CRYPTO_STATIC MOCARC_SZ_STATIC MOCARC_AEC_STATIC MOCARC_Z_STATIC MOCARC_CAIRO_STATIC)
     if(NOT ${_v})
       message(FATAL_ERROR "MOCARC_STATIC_DEPS: ${_v} not found (install the -dev packages of scripts/install-deps.sh, or configure with -DMOCARC_STATIC_DEPS=OFF)")
@@ -82,12 +81,10 @@ if(MOCARC_STATIC_DEPS)
     "${MOCARC_HDF5_STATIC}" "${MOCARC_SZ_STATIC}" "${MOCARC_AEC_STATIC}"
     "${MOCARC_FFTW3_STATIC}" zstd::libzstd_static "${MOCARC_CRYPTO_STATIC}"
     "${MOCARC_CAIRO_STATIC}" ${_cairo_static_libs} "${MOCARC_Z_STATIC}" Threads::Threads ${CMAKE_DL_LIBS} m)
-  if(NOT MOCARC_SANITIZE AND NOT MOCARC_FUZZ)
-    # A position-dependent executable with its own copy of libstdc++ has almost nothing left for the dynamic
-    # loader to relocate: `mocarc --version` 33 -> 7 ms of CPU (perf stat), which every file of a batch pays.
-    set(CMAKE_POSITION_INDEPENDENT_CODE OFF)
-    add_link_options(-no-pie -static-libstdc++ -static-libgcc)
-  endif()
+  # A position-dependent executable with its own copy of libstdc++ has almost nothing left for the dynamic
+  # loader to relocate: `mocarc --version` 33 -> 7 ms of CPU (perf stat), which every file of a batch pays.
+  set(CMAKE_POSITION_INDEPENDENT_CODE OFF)
+  add_link_options(-no-pie -static-libstdc++ -static-libgcc)
 else()
   target_include_directories(mocarc_deps SYSTEM INTERFACE ${HDF5_INCLUDE_DIRS})
   target_link_libraries(mocarc_deps INTERFACE PkgConfig::FFTW3 PkgConfig::CAIRO zstd::libzstd_shared ${HDF5_C_LIBRARIES} OpenSSL::Crypto)
