@@ -25,14 +25,22 @@ fi
 tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
 now() { date +%s.%N; }
 calc() { awk "BEGIN { printf \"%.9f\", $1 }"; }
-pack_s=0; unpack_s=0; bytes=0; arch=0; i=0
+pack_s=0; unpack_s=0; bytes=0; arch=0; i=0; pack_cpu=0; unpack_cpu=0
+# CPU seconds (user + system) beside wall clock, where GNU time is installed: on a shared machine the wall
+# clock measures the other jobs too.
+T_PACK=""; T_UNPACK=""
+if [ -x /usr/bin/time ]; then T_PACK="/usr/bin/time -f %U+%S -o $tmp/cpu.pack"; T_UNPACK="/usr/bin/time -f %U+%S -o $tmp/cpu.unpack"; fi
 for f in "$@"; do
   i=$((i + 1))
   t0=$(now)
-  "$M" pack "$f" -o "$tmp/$i.mocarc" --max-error "$bound" --json > "$tmp/$i.json"
+  $T_PACK "$M" pack "$f" -o "$tmp/$i.mocarc" --max-error "$bound" --json > "$tmp/$i.json"
   t1=$(now)
-  "$M" unpack "$tmp/$i.mocarc" -o "$tmp/$i.c3d" > /dev/null
+  $T_UNPACK "$M" unpack "$tmp/$i.mocarc" -o "$tmp/$i.c3d" > /dev/null
   t2=$(now)
+  if [ -n "$T_PACK" ]; then
+    pack_cpu=$(calc "$pack_cpu + $(awk -F+ '{ print $1 + $2 }' "$tmp/cpu.pack")")
+    unpack_cpu=$(calc "$unpack_cpu + $(awk -F+ '{ print $1 + $2 }' "$tmp/cpu.unpack")")
+  fi
   read -r fb ab < <(/usr/bin/python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['sizes']; print(s['float32_bytes'], s['archive_bytes'])" "$tmp/$i.json" 2>/dev/null \
                     || sed -n 's/.*"float32_bytes": \([0-9]*\).*/\1 0/p' "$tmp/$i.json")
   bytes=$((bytes + fb)); arch=$((arch + ab))
@@ -44,3 +52,6 @@ mb=$(calc "$bytes / 1e6")
 printf 'total: %d files, %.3f MB float32 coordinates, archives %.3f MB, bound %s mm\n' "$i" "$mb" "$(calc "$arch / 1e6")" "$bound"
 printf 'pack   %.3f s  (%.1f MB/s; 25 MB would take %.2f s)\n' "$pack_s" "$(calc "$mb / $pack_s")" "$(calc "25 * $pack_s / $mb")"
 printf 'unpack %.3f s  (%.1f MB/s; 25 MB would take %.2f s)\n' "$unpack_s" "$(calc "$mb / $unpack_s")" "$(calc "25 * $unpack_s / $mb")"
+if [ -n "$T_PACK" ]; then
+  printf 'CPU (user+sys): pack %.2f s, unpack %.2f s; load average now %s\n' "$pack_cpu" "$unpack_cpu" "$(cut -d' ' -f1-3 /proc/loadavg)"
+fi

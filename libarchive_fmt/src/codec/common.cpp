@@ -1,36 +1,50 @@
 // Codec helpers shared by every scheme: measuring errors, decoding a whole set, reading parameters.
+#include <algorithm>
 #include <cmath>
 
 #include "mocarc/codec.hpp"
 
 namespace mocarc {
 
+// Both conversions transpose frame-major (frame, marker, axis) to channel-major (channel, frame) and back in
+// tiles of 64 frames, so that reads and writes stay within a few cache lines per channel (a straight loop
+// wrote 123 interleaved streams: 25 ms for choreonet/14's 621k coordinates under load).
+constexpr std::size_t kTileFrames = 64;
+
 ChannelSet channels_from_recording(const Recording& rec) {
   ChannelSet cs;
   cs.n_frames = rec.n_frames;
   cs.n_channels = rec.n_channels();
   cs.rate_hz = rec.rate_hz;
-  cs.x.resize(cs.n_frames * cs.n_channels);
-  cs.valid.resize(cs.n_frames * cs.n_channels);
-  const std::size_t nm = rec.n_markers();
-  for (std::size_t f = 0; f < rec.n_frames; ++f)
-    for (std::size_t m = 0; m < nm; ++m)
-      for (int a = 0; a < 3; ++a) {
-        const std::size_t c = m * 3 + static_cast<std::size_t>(a);
-        cs.x[c * cs.n_frames + f] = rec.at(f, m, a);
-        cs.valid[c * cs.n_frames + f] = rec.valid[f * nm + m];
+  const std::size_t nf = cs.n_frames, nm = rec.n_markers(), nc = cs.n_channels;
+  cs.x.resize(nf * nc);
+  cs.valid.resize(nf * nc);
+  for (std::size_t f0 = 0; f0 < nf; f0 += kTileFrames) {
+    const std::size_t f1 = std::min(nf, f0 + kTileFrames);
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t m = c / 3;
+      double* x = cs.x.data() + c * nf;
+      std::uint8_t* v = cs.valid.data() + c * nf;
+      for (std::size_t f = f0; f < f1; ++f) {
+        x[f] = rec.xyz[f * nc + c];
+        v[f] = rec.valid[f * nm + m];
       }
+    }
+  }
   return cs;
 }
 
 void store_channels(Recording& rec, std::span<const double> decoded) {
-  const std::size_t nm = rec.n_markers(), nf = rec.n_frames;
-  for (std::size_t m = 0; m < nm; ++m)
-    for (int a = 0; a < 3; ++a) {
-      const std::size_t c = m * 3 + static_cast<std::size_t>(a);
-      for (std::size_t f = 0; f < nf; ++f)
-        rec.at(f, m, a) = rec.valid[f * nm + m] ? decoded[c * nf + f] : std::nan("");
+  const std::size_t nm = rec.n_markers(), nf = rec.n_frames, nc = 3 * nm;
+  const double nan = std::nan("");
+  for (std::size_t f0 = 0; f0 < nf; f0 += kTileFrames) {
+    const std::size_t f1 = std::min(nf, f0 + kTileFrames);
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t m = c / 3;
+      const double* d = decoded.data() + c * nf;
+      for (std::size_t f = f0; f < f1; ++f) rec.xyz[f * nc + c] = rec.valid[f * nm + m] ? d[f] : nan;
     }
+  }
 }
 
 Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& set) {

@@ -80,15 +80,19 @@ fftw_plan get_dft_plan(std::size_t n, bool forward) {
   return p;
 }
 
-const EvenPlan& even_plan(std::size_t n) {
+// Each direction is planned on its first use: a decode-only process (unpack, verify) never pays for the
+// forward plans (FFTW_ESTIMATE planning is ~1-4 ms per length and direction, callgrind: 36 M instructions
+// of unpack's 242 M on choreonet/14 went to the unused r2c plans).
+const EvenPlan& even_plan(std::size_t n, bool forward) {
   thread_local std::map<std::size_t, EvenPlan> cache;
-  thread_local const EvenPlan* last = nullptr;
-  if (last && last->n == n) return *last;
+  thread_local EvenPlan* last = nullptr;
+  if (last && last->n == n && (forward ? last->r2c : last->c2r)) return *last;
   EvenPlan& e = cache[n];
+  last = &e;
+  if (forward && !e.r2c) e.r2c = get_dft_plan(n, true);
+  if (!forward && !e.c2r) e.c2r = get_dft_plan(n, false);
   if (e.n != n) {
     e.n = n;
-    e.r2c = get_dft_plan(n, true);
-    e.c2r = get_dft_plan(n, false);
     e.cs.resize(n);
     e.sn.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
@@ -97,7 +101,6 @@ const EvenPlan& even_plan(std::size_t n) {
       e.sn[k] = std::sin(a);
     }
   }
-  last = &e;
   return e;
 }
 
@@ -127,7 +130,7 @@ void forward_dct(std::span<const double> x, std::span<double> coef) {
   if (n % 2 == 0) {
     // v = x[0], x[2], ..., x[n-2], x[n-1], ..., x[3], x[1]; V = DFT(v);
     // sum_t x_t cos(pi k (2t+1) / 2N) = Re(exp(-i pi k / 2N) V_k), V_{N-k} = conj(V_k).
-    const EvenPlan& e = even_plan(n);
+    const EvenPlan& e = even_plan(n, true);
     double* v = t_real.get(n + 2);
     fftw_complex* V = t_cplx.get(n / 2 + 1);
     const std::size_t h = n / 2;
@@ -168,7 +171,7 @@ void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<
     // The inverse of forward_dct's even path: with C_0 = X_0 sqrt(1/N), C_k = X_k sqrt(1/(2N)) (so that the
     // unnormalised inverse DCT-II of C is x), V_k = exp(i pi k / 2N) (C_k - i C_{N-k}), C_N = 0; v = the
     // unnormalised c2r of V_0..V_{N/2}; x_{2t} = v_t, x_{2t+1} = v_{N-1-t}.
-    const EvenPlan& e = even_plan(n);
+    const EvenPlan& e = even_plan(n, false);
     double* v = t_real.get(n + 2);
     fftw_complex* V = t_cplx.get(n / 2 + 1);
     const std::size_t h = n / 2;
