@@ -135,12 +135,20 @@ def main(argv):
         s = c * K + b
         return payload[int(index[s]):int(index[s + 1])]
 
+    if scheme == "mocarc-dct" and int(params.get("version", 0)) != mocarc_dct.VERSION:
+        print("%s: mocarc-dct bitstream version %s, this decoder reads %d" % (path, params.get("version"), mocarc_dct.VERSION),
+              file=sys.stderr)
+        return 3
     x = np.zeros((C, nf))
     for c in range(C):
         if scheme == "mocarc-dct":
             for b in range(K):
                 f0, f1 = b * L, min(nf, (b + 1) * L)
-                x[c, f0:f1] = mocarc_dct.decode_segment(segment(c, b), f1 - f0, float(params["bound"]))
+                def fetch(r, b=b):
+                    if not 0 <= r < C:
+                        raise ValueError("reference channel %d does not exist" % r)
+                    return segment(r, b)
+                x[c, f0:f1] = mocarc_dct.decode_segment(segment(c, b), f1 - f0, float(params["bound"]), fetch, c)
         elif scheme == "study-fft":
             p = dict(params, n_frames=nf, block_frames=L, n_blocks=K, n_channels=C)
             x[c] = study_fft.decode_channel(p, lambda b, c=c: segment(c, b))

@@ -4,11 +4,15 @@ Laid out like the spec: §3 header, §5 range decoder, §5.4 gamma codes, §6 sy
 Needs numpy only. Usage:
 
     from mocarc_dct import decode_segment
-    x = decode_segment(segment_bytes, n_frames_in_block, bound)   # numpy float64 array of n values
+    x = decode_segment(segment_bytes, n_frames_in_block, bound, fetch, channel)   # numpy float64 array of n values
 
-`bound` is the codec group's parameter "bound" (spec §2). Raises ValueError on a damaged segment.
+`bound` is the codec group's parameter "bound" (spec §2); `fetch(r)` returns the bytes of channel r's segment
+of the same block (spec §3.1: a predicted segment needs its reference's), `channel` is this segment's channel.
+Raises ValueError on a damaged segment.
 """
 import numpy as np
+
+VERSION = 3  # spec §2: the codec parameter "version" this decoder reads
 
 # spec §5.2
 PROB_BITS = 11
@@ -22,6 +26,9 @@ BANDS = 16
 CLASSES = 7
 GAMMA_LEN = 64
 MAX_MAGNITUDE = 1 << 62
+# spec §3.1
+WEIGHT_SHIFT = 4
+MAX_REFERENCE_BYTES = 5
 
 # spec Appendix A: initial P(bit = 0) * 2048 of every model, in the order of the model table of spec §5.2.
 INIT_PROBS = [
@@ -214,22 +221,38 @@ def transform_length(n):
         m += 1
 
 
-def decode_segment(data, n, bound):
-    """Decodes one segment of a block of n frames (spec §3-§7). Returns float64[n]."""
+def parse_segment(data, n):
+    """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block."""
     data = bytes(data)
     if len(data) == 0:
         raise ValueError("segment is empty")
     if data[0] == ALL_GAP:
         if len(data) != 1:
             raise ValueError("all-gap segment has trailing bytes")
-        return np.zeros(n)
-    if len(data) < 6:
+        return None
+    if len(data) < 7:
         raise ValueError("segment is shorter than its header")
-    bound_shift, step_code = data[0], data[1]
-    seg_bound = bound * 2.0 ** (-bound_shift / 8.0)                      # spec §3
-    step = seg_bound * 2.0 ** ((step_code - STEP_CODE_BIAS) / 16.0)       # spec §3
+    seg = {"bound_shift": data[0], "step_code": data[1], "reference": None, "weight": 1 << WEIGHT_SHIFT}
+    pos, u = 2, 0                                                         # spec §3.1: LEB128 reference field
+    for i in range(MAX_REFERENCE_BYTES + 1):
+        if i == MAX_REFERENCE_BYTES or pos >= len(data):
+            raise ValueError("reference field is damaged")
+        byte = data[pos]
+        pos += 1
+        u |= (byte & 0x7F) << (7 * i)
+        if byte & 0x80 == 0:
+            if i > 0 and byte == 0:
+                raise ValueError("reference field is not minimal")
+            break
+    if u != 0:
+        if pos >= len(data) or data[pos] == 0:
+            raise ValueError("prediction weight is 0 or missing")
+        seg["reference"], seg["weight"] = u - 1, data[pos]
+        pos += 1
+    if len(data) < pos + 4:
+        raise ValueError("segment is shorter than its header")
     probs = list(INIT_PROBS)
-    rc = RangeDecoder(data[2:])
+    rc = RangeDecoder(data[pos:])
     N = transform_length(n)
     K = _gamma(rc, probs, OFFSET["count"]) - 1                            # spec §4
     if K > N:
@@ -281,9 +304,37 @@ def decode_segment(data, n, bound):
         nxt = frame + 1
     if not rc.finished_cleanly():
         raise ValueError("segment is damaged (range coder did not end cleanly)")
+    seg["d"], seg["corrections"] = q, corrections
+    return seg
+
+
+def decode_segment(data, n, bound, fetch=None, channel=None):
+    """Decodes one segment of a block of n frames (spec §3-§7). Returns float64[n].
+
+    fetch(r): the bytes of channel r's segment of the same block, needed if this segment is predicted (§3.1)."""
+    seg = parse_segment(data, n)
+    if seg is None:
+        return np.zeros(n)
+    q = list(seg["d"])
+    r = seg["reference"]
+    if r is not None:                                                     # spec §3.1
+        if fetch is None or r == channel:
+            raise ValueError("reference channel %d is invalid" % r)
+        ref = parse_segment(fetch(r), n)
+        if ref is None or ref["reference"] is not None:
+            raise ValueError("reference channel %d is all-gap or predicted itself" % r)
+        ref_q = ref["d"]
+        q += [0] * max(0, len(ref_q) - len(q))
+        for k, v in enumerate(ref_q):
+            q[k] += (seg["weight"] * v + (1 << (WEIGHT_SHIFT - 1))) >> WEIGHT_SHIFT
+            if abs(q[k]) >= MAX_MAGNITUDE:
+                raise ValueError("predicted coefficient out of range")
+    seg_bound = bound * 2.0 ** (-seg["bound_shift"] / 8.0)                # spec §3
+    step = seg_bound * 2.0 ** ((seg["step_code"] - STEP_CODE_BIAS) / 16.0)  # spec §3
+    N = transform_length(n)
     coef = np.zeros(N)
-    coef[:K] = np.array(q, dtype=np.float64) * step                       # spec §7
+    coef[:len(q)] = np.array(q, dtype=np.float64) * step                 # spec §7
     x = idct(coef)[:n]
-    for frame, v in corrections:
+    for frame, v in seg["corrections"]:
         x[frame] += 2.0 * seg_bound * v
     return x

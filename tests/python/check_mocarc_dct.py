@@ -27,8 +27,11 @@ def main(d):
     for c in range(nc):
         for b in range(nb):
             f0, f1 = b * bf, min(nf, (b + 1) * bf)
-            seg = open(os.path.join(d, "seg_%d.bin" % (c * nb + b)), "rb").read()
-            x = decode_segment(seg, f1 - f0, meta["bound"])
+            def fetch(r, b=b):
+                if not 0 <= r < nc:
+                    raise ValueError("reference channel %d does not exist" % r)
+                return open(os.path.join(d, "seg_%d.bin" % (r * nb + b)), "rb").read()
+            x = decode_segment(fetch(c), f1 - f0, meta["bound"], fetch, c)
             e = expected[c, f0:f1]
             worst = max(worst, float(np.max(np.abs(x - e) / np.maximum(1.0, np.abs(e)))))
     print("reference decoder: worst relative difference %.3g over %d segments" % (worst, nc * nb))

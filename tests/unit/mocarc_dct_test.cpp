@@ -1,6 +1,7 @@
 // mocarc_dct_test.cpp: the default scheme (spec/CODEC-mocarc-dct.md): the bound on every valid sample, partial
 // decodes equal slices of the full decode, damaged segments are errors, error-rate targets, and the Python
 // reference decoder agrees with the C++ one.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -134,25 +135,44 @@ TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
   auto full = decode_all(dct_scheme(), *enc);
   ASSERT_TRUE(full.ok());
   const EncodedLayout& L = enc->layout;
-  std::size_t fetched = 0;
+  std::vector<std::pair<std::size_t, std::size_t>> fetched;
   SegmentFetcher fetch = [&](std::size_t c, std::size_t b) -> Result<std::vector<std::uint8_t>> {
-    ++fetched;
+    fetched.emplace_back(c, b);
     return enc->segments[c * L.n_blocks + b];
   };
+  std::size_t predicted = 0;  // segments with a reference (spec §3.1)
   for (auto [f0, f1] : {std::pair<std::size_t, std::size_t>{0, 5000}, {100, 200}, {2040, 2060}, {4095, 5000}, {4999, 5000}}) {
     DecodeRequest req;
     req.channels = {7, 2, 4};
     req.frame_begin = f0;
     req.frame_end = f1;
     std::vector<double> out(req.channels.size() * (f1 - f0));
-    fetched = 0;
+    fetched.clear();
     ASSERT_TRUE(dct_scheme().decode(L, fetch, req, out).ok());
+    // Reads only what it needs, each segment once: the requested ones and their references (spec §3.1).
     const auto [b0, b1] = dct_scheme().blocks_needed(L, f0, f1);
-    EXPECT_EQ(fetched, req.channels.size() * (b1 - b0 + 1));  // reads only what it needs
+    std::vector<std::pair<std::size_t, std::size_t>> want;
+    for (std::size_t b = b0; b <= b1; ++b)
+      for (std::size_t c : req.channels) {
+        want.emplace_back(c, b);
+        detail::dct::SegmentSymbols s;
+        bool all_gap = false;
+        const std::vector<std::uint8_t>& seg = enc->segments[c * L.n_blocks + b];
+        ASSERT_TRUE(detail::dct::read_segment(seg, std::min(L.n_frames - b * L.block_frames, L.block_frames), s, all_gap).ok());
+        if (s.reference != detail::dct::kNoReference) {
+          want.emplace_back(s.reference, b);
+          ++predicted;
+        }
+      }
+    std::sort(want.begin(), want.end());
+    want.erase(std::unique(want.begin(), want.end()), want.end());
+    std::sort(fetched.begin(), fetched.end());
+    EXPECT_EQ(fetched, want);
     for (std::size_t i = 0; i < req.channels.size(); ++i)
       for (std::size_t f = f0; f < f1; ++f)
         ASSERT_EQ(out[i * (f1 - f0) + (f - f0)], (*full)[req.channels[i] * cs.n_frames + f]);
   }
+  EXPECT_GT(predicted, 0u);  // the test channels are similar enough that some segments are predicted
 }
 
 TEST(MocarcDct, DamagedSegmentsAreErrors) {
@@ -189,6 +209,33 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
     EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());
   }
   EXPECT_GE(static_cast<double>(detected), 0.95 * static_cast<double>(trials));
+}
+
+// spec §3.1: a reference to the segment's own channel, to a channel that does not exist, or to a predicted
+// segment is damaged.
+TEST(MocarcDct, BadReferencesAreErrors) {
+  const ChannelSet cs = make_channels(3000, 9, 0.2, 0.0, 12);
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  const std::size_t nb = enc->layout.n_blocks;
+  std::vector<std::size_t> predicted;  // segment indices with a one-byte reference field
+  for (std::size_t i = 0; i < enc->segments.size(); ++i)
+    if (enc->segments[i][0] != 0xFF && enc->segments[i][2] != 0) predicted.push_back(i);
+  ASSERT_GE(predicted.size(), 2u);
+  const std::size_t i = predicted[0], c = i / nb;
+  std::vector<std::size_t> refs = {c + 1, 100};  // itself; channel 99 of 9
+  for (std::size_t j : predicted)
+    if (j != i && j % nb == i % nb) refs.push_back(j / nb + 1);  // a predicted channel of the same block
+  ASSERT_GE(refs.size(), 3u);
+  for (const std::size_t u : refs) {
+    EncodedSet bad = *enc;
+    bad.segments[i][2] = static_cast<std::uint8_t>(u);
+    auto d = decode_all(dct_scheme(), bad);
+    ASSERT_FALSE(d.ok()) << "reference field " << u;
+    EXPECT_EQ(d.error().kind, ErrorKind::verification);
+  }
 }
 
 TEST(MocarcDct, RejectsBadLayouts) {

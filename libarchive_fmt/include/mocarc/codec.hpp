@@ -73,7 +73,8 @@ struct EncodedSet {
   // Coefficients are counted as the study does: a complex coefficient counts as one.
 };
 
-// Fetches the bytes of segment (channel, block); the container reads only what is asked for.
+// Fetches the bytes of segment (channel, block); the container reads only what is asked for. A scheme may ask
+// for segments of channels outside the request (mocarc-dct: the references of predicted segments).
 using SegmentFetcher = std::function<Result<std::vector<std::uint8_t>>(std::size_t channel, std::size_t block)>;
 
 struct DecodeRequest {

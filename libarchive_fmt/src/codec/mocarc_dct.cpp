@@ -1,9 +1,11 @@
 // mocarc-dct: the default scheme (spec/CODEC-mocarc-dct.md). Per channel and block of frames: orthonormal
 // DCT-II, uniform quantisation with a small deadzone, then a sparse correction layer with step 2*bound that
 // guarantees |decoded - x| <= bound on every valid sample, all entropy-coded with an adaptive binary range coder.
-// Channels are coded independently (no inter-channel prediction: measured to gain < 0.5 %, see bench/README.md),
-// so decoding a marker subset reads only that marker's segments.
+// Within a block, a channel's coefficients may be predicted from one directly coded channel of the same axis
+// (spec §3.1, depth 1): markers on one body share their motion, 0.5 mm 2.013 -> 1.900 bits/coord on the dance
+// files (bench/README.md). Decoding a marker subset reads its segments and their references only.
 #include <algorithm>
+#include <array>
 #include <numeric>
 #include <bit>
 #include <cmath>
@@ -28,6 +30,29 @@ constexpr double kDeadzone = 0.15;                         // rounding offset to
 constexpr double kBitsZero = 0.5, kBitsOne = 4.5, kBitsLarger = 6.0;
 constexpr double kCorrBitsFixed = 2.5, kCorrBitsPerLog = 1.0;
 
+// Estimated bits of a quantized coefficient k >= 1 of magnitude a (the cost model of choose_cutoff).
+double coefficient_bits_formula(std::uint64_t a) {
+  return a == 0 ? kBitsZero : a == 1 ? kBitsOne : kBitsLarger + 2.0 * std::log2(static_cast<double>(a));
+}
+// The same through a table for small a (the same doubles: log2 dominated the encoder's profile).
+constexpr std::size_t kBitsTableSize = 256;
+const std::array<double, kBitsTableSize>& coefficient_bits_table() {
+  static const auto table = [] {
+    std::array<double, kBitsTableSize> t{};
+    for (std::size_t i = 0; i < t.size(); ++i) t[i] = coefficient_bits_formula(i);
+    return t;
+  }();
+  return table;
+}
+inline double coefficient_bits(std::uint64_t a, const std::array<double, kBitsTableSize>& table) {
+  return a < kBitsTableSize ? table[a] : coefficient_bits_formula(a);
+}
+
+struct Cutoff {
+  std::size_t k = 0;  // coefficients at or above k are coded as zero
+  double bits = 0;    // the estimated size of the block with that cutoff
+};
+
 // Chooses the cutoff Kmax (coefficients >= Kmax are coded as zero) that minimises the estimated size of a
 // block: coefficient bits below the cutoff + bits of the corrections the dropped and quantized parts cause.
 // The L-infinity bound only needs the decoded curve inside the +-bound tube: isolated small high-frequency
@@ -36,39 +61,48 @@ constexpr double kCorrBitsFixed = 2.5, kCorrBitsPerLog = 1.0;
 // variance of the dropped energy plus the quantization error (orthonormal DCT: energies add), so
 // P(|e| > bound) = erfc(bound / sqrt(2 var)). Measured over the dance files (0.5 mm): 2.12 -> 2.04 bits per
 // coordinate; an exhaustive search over 7 cutoffs with the real coder reached 2.02 at 7x the encode time.
-std::size_t choose_cutoff(std::span<const double> coef, std::span<const std::int64_t> q, double step, double bound,
-                          std::size_t n) {
-  const std::size_t N = coef.size();
+// coef and q (the values to code and their quantization) may stop at L < N: the cutoffs tried are then
+// those <= L, and tail_after is the energy of the values beyond L (never coded).
+Cutoff choose_cutoff(std::span<const double> coef, std::span<const std::int64_t> q, double tail_after, double step,
+                     double bound, std::size_t n, std::size_t N) {
+  const std::size_t L = coef.size();
   thread_local std::vector<double> bits, qerr, tail;
-  bits.assign(N + 1, 0.0);
-  qerr.assign(N + 1, 0.0);
-  tail.assign(N + 1, 0.0);
-  for (std::size_t k = 0; k < N; ++k) {
-    const std::uint64_t a = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);
-    const double b = a == 0 ? kBitsZero : a == 1 ? kBitsOne : kBitsLarger + 2.0 * std::log2(static_cast<double>(a));
+  bits.resize(L + 1);  // every entry is written below
+  qerr.resize(L + 1);
+  tail.resize(L + 1);
+  bits[0] = qerr[0] = 0.0;
+  const auto& table = coefficient_bits_table();
+  for (std::size_t k = 0; k < L; ++k) {
+    const std::uint64_t a = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);  // |q| < 2^62
     const double e = std::fabs(coef[k]) - static_cast<double>(a) * step;
-    bits[k + 1] = bits[k] + b;
+    bits[k + 1] = bits[k] + coefficient_bits(a, table);
     qerr[k + 1] = qerr[k] + e * e;
   }
-  for (std::size_t k = N; k-- > 0;) tail[k] = tail[k + 1] + coef[k] * coef[k];
-  double best = std::numeric_limits<double>::infinity();
-  std::size_t best_k = N;
+  tail[L] = tail_after;
+  for (std::size_t k = L; k-- > 0;) tail[k] = tail[k + 1] + coef[k] * coef[k];
+  Cutoff best{L, std::numeric_limits<double>::infinity()};
   const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
   for (std::size_t K = 0;; K += (K < 64 ? 4 : 16)) {
-    K = std::min(K, N);
+    K = std::min(K, L);
     const double var = (qerr[K] + tail[K]) * inv_n;
     double p = var > 0 ? std::erfc(bound / std::sqrt(2.0 * var)) : 0.0;
     p = std::max(p, 1e-9);
     const double per_corr = kCorrBitsFixed + kCorrBitsPerLog * -std::log2(p) +
                             2.0 * std::max(0.0, std::log2(std::sqrt(var) / (2.0 * bound)));
     const double cost = bits[K] + nn * p * per_corr;
-    if (cost < best) {
-      best = cost;
-      best_k = K;
-    }
-    if (K == N) break;
+    if (cost < best.bits) best = {K, cost};
+    if (K == L) break;
   }
-  return best_k;
+  return best;
+}
+
+std::uint64_t magnitude(std::int64_t v) { return static_cast<std::uint64_t>(v < 0 ? -v : v); }
+
+// Quantizes X / step: k = 0 rounds, k >= 1 has the deadzone (spec §8).
+std::int64_t quantize(double v, bool dc) {
+  const double t = std::fabs(v) + (dc ? 0.5 : 0.5 - kDeadzone);
+  const std::int64_t m = static_cast<std::int64_t>(std::floor(std::min(t, 4.0e18)));
+  return v < 0 ? -m : m;
 }
 
 // Fills gaps by linear interpolation between valid neighbours (constant before the first / after the last):
@@ -94,56 +128,190 @@ void fill_gaps(std::span<double> x, std::span<const std::uint8_t> valid) {
   }
 }
 
-// Encodes one block: x (gaps filled), valid mask, into bytes whose decode is within `bound_seg` of x on
-// valid samples. base_bound and bound_shift give bound_seg exactly as the decoder computes it (spec §3).
-// Returns the number of non-zero coefficients kept (the study's count; corrections are not coefficients).
-std::size_t encode_block(std::span<const double> x, std::span<const std::uint8_t> valid, double base_bound,
-                  unsigned bound_shift, unsigned step_code, std::vector<std::uint8_t>& out) {
-  const std::size_t n = x.size();
-  if (std::none_of(valid.begin(), valid.end(), [](std::uint8_t v) { return v != 0; })) {
-    out.push_back(kAllGapSegment);
-    return 0;
-  }
-  SegmentSymbols s;
-  s.bound_shift = bound_shift;
-  s.step_code = step_code;
-  const double bound = segment_bound(base_bound, bound_shift);
-  const double step = segment_step(bound, step_code);
-  // spec §7.1: the transform runs over N >= n values; frames n..N-1 continue the last value (discarded).
-  const std::size_t N = transform_length(n);
-  std::vector<double> xp(x.begin(), x.end()), coef(N), rec(N);
-  xp.resize(N, x[n - 1]);
-  forward_dct(xp, coef);
-  s.coefficients.resize(N);
-  for (std::size_t k = 0; k < N; ++k) {
-    const double t = std::fabs(coef[k]) / step + (k == 0 ? 0.5 : 0.5 - kDeadzone);
-    const double m = std::floor(std::min(t, 4.0e18));
-    const std::int64_t q = static_cast<std::int64_t>(m);
-    s.coefficients[k] = coef[k] < 0 ? -q : q;
-  }
-  const std::size_t cutoff = choose_cutoff(coef, s.coefficients, step, bound, n);
-  std::size_t K = 0;
-  for (std::size_t k = 0; k < cutoff; ++k)
-    if (s.coefficients[k] != 0) K = k + 1;
-  s.coefficients.resize(K);
-  reconstruct(s, base_bound, n, rec);  // the decoder's routine, corrections still empty
-  const double corr_step = 2.0 * bound;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!valid[i]) continue;
-    const double r = x[i] - rec[i];
-    if (std::fabs(r) <= bound) continue;
-    const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
-    if (v != 0) s.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
-  }
-  write_segment(s, n, out);
-  return static_cast<std::size_t>(
-      std::count_if(s.coefficients.begin(), s.coefficients.end(), [](std::int64_t q) { return q != 0; }));
-}
-
 struct ChannelPlan {
   unsigned bound_shift = 0;
   unsigned step_code = kStepCodeDefault;
 };
+
+// One segment as the encoder sees it before the references of its block are chosen: the direct coding.
+struct SegmentDraft {
+  bool all_gap = true;
+  double bound = 0, step = 0;
+  std::vector<double> x;         // the block, gaps filled (n values)
+  std::vector<double> coef;      // its DCT (N values)
+  std::vector<std::int64_t> q;   // quantized coef, before the cutoff (N values)
+  std::vector<double> tail;      // tail[k] = energy of coef[k..N-1]
+  Cutoff direct;                 // cutoff and estimated bits of the direct coding
+  std::vector<std::int64_t> qd;  // the direct coding's coefficients (K values: up to the last non-zero below the cutoff)
+  std::size_t reference = kNoReference;  // chosen reference channel (spec §3.1), or none
+  unsigned weight = kWeightOne;
+};
+
+// Drafts the direct coding of x (gaps filled) over one block.
+void draft_segment(std::span<const double> x, std::span<const std::uint8_t> valid, double bound, double step,
+                   SegmentDraft& d) {
+  const std::size_t n = x.size(), N = transform_length(n);
+  d.reference = kNoReference;
+  d.weight = kWeightOne;
+  d.all_gap = std::none_of(valid.begin(), valid.end(), [](std::uint8_t v) { return v != 0; });
+  if (d.all_gap) return;
+  d.bound = bound;
+  d.step = step;
+  // spec §7.1: the transform runs over N >= n values; frames n..N-1 continue the last value (discarded).
+  d.x.assign(x.begin(), x.end());
+  d.x.resize(N, x[n - 1]);
+  d.coef.resize(N);
+  forward_dct(d.x, d.coef);
+  d.x.resize(n);
+  d.q.resize(N);
+  for (std::size_t k = 0; k < N; ++k) d.q[k] = quantize(d.coef[k] / step, k == 0);
+  d.tail.assign(N + 1, 0.0);
+  for (std::size_t k = N; k-- > 0;) d.tail[k] = d.tail[k + 1] + d.coef[k] * d.coef[k];
+  d.direct = choose_cutoff(d.coef, d.q, 0.0, step, bound, n, N);
+  std::size_t K = 0;
+  for (std::size_t k = 0; k < d.direct.k; ++k)
+    if (d.q[k] != 0) K = k + 1;
+  d.qd.assign(d.q.begin(), d.q.begin() + static_cast<std::ptrdiff_t>(K));
+}
+
+// The residual of segment j predicted from the reference's coefficients q_ref with weight w (spec §3.1):
+// y[k] = coef[k] - pred[k] * step and its quantization, for k < L (L >= q_ref.size()).
+void residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, std::size_t L,
+              std::vector<double>& y, std::vector<std::int64_t>& dq) {
+  y.assign(j.coef.begin(), j.coef.begin() + static_cast<std::ptrdiff_t>(L));
+  dq.assign(j.q.begin(), j.q.begin() + static_cast<std::ptrdiff_t>(L));
+  for (std::size_t k = 0; k < q_ref.size(); ++k) {
+    y[k] -= static_cast<double>(predict_coefficient(q_ref[k], weight)) * j.step;
+    dq[k] = quantize(y[k] / j.step, k == 0);
+  }
+}
+
+// Estimated bits of segment j predicted from `ref` with weight w, trying cutoffs up to max(K_ref, j's direct
+// cutoff) only (beyond both the residual is j's own spectrum, which the direct coding found not worth coding).
+double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned weight, std::size_t n) {
+  thread_local std::vector<double> y;
+  thread_local std::vector<std::int64_t> dq;
+  const std::size_t N = j.coef.size();
+  const std::size_t L = std::min(N, std::max(ref.qd.size(), j.direct.k));
+  residual(j, std::span(ref.qd).first(std::min(ref.qd.size(), L)), weight, L, y, dq);
+  return choose_cutoff(y, dq, j.tail[L], j.step, j.bound, n, N).bits;
+}
+
+// Encoder choices of the references (not part of the format). A reference must be coded directly (spec §3.1:
+// depth 1), channels of the same axis only (c % 3), candidates pre-ranked by the change of the coefficient
+// bits over the reference's support when subtracting its coefficients, the best kCandidates of them
+// estimated with the cutoff model.
+constexpr std::size_t kCandidates = 3;
+constexpr unsigned kOtherWeights[] = {8, 12, 14, 18};  // w / 16, besides w = 16
+
+// Chooses the references of one block (drafts of all channels): greedy on the estimated gain, each channel
+// either coded directly or predicted from a directly coded one.
+void choose_references(std::span<SegmentDraft> drafts, std::size_t n) {
+  struct Edge {
+    double gain;
+    std::size_t j, r;
+    unsigned w;
+  };
+  std::vector<Edge> edges;
+  std::vector<std::pair<double, std::size_t>> rank;
+  std::vector<double> bits_j;
+  const auto& table = coefficient_bits_table();
+  const std::size_t C = drafts.size();
+  for (std::size_t j = 0; j < C; ++j) {
+    const SegmentDraft& dj = drafts[j];
+    if (dj.all_gap || dj.qd.empty()) continue;
+    rank.clear();
+    bits_j.resize(dj.q.size() + 1);  // bits_j[k]: estimated bits of j's direct coefficients below k
+    bits_j[0] = 0;
+    for (std::size_t k = 0; k < dj.q.size(); ++k) bits_j[k + 1] = bits_j[k] + coefficient_bits(magnitude(dj.q[k]), table);
+    for (std::size_t r = j % 3; r < C; r += 3) {
+      const SegmentDraft& dr = drafts[r];
+      if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step) continue;
+      double bits = 0;
+      for (std::size_t k = 0; k < dr.qd.size(); ++k) bits += coefficient_bits(magnitude(dj.q[k] - dr.qd[k]), table);
+      if (bits < bits_j[dr.qd.size()]) rank.emplace_back(bits - bits_j[dr.qd.size()], r);
+    }
+    const std::size_t m = std::min(rank.size(), kCandidates);
+    std::partial_sort(rank.begin(), rank.begin() + static_cast<std::ptrdiff_t>(m), rank.end());
+    // The candidates with w = 16 (1.0), then the other weights for the best of them.
+    const std::size_t first = edges.size();
+    std::size_t best = first;
+    for (std::size_t i = 0; i < m; ++i) {
+      const double gain = dj.direct.bits - predicted_bits(dj, drafts[rank[i].second], kWeightOne, n);
+      if (gain <= 0) continue;
+      edges.push_back({gain, j, rank[i].second, kWeightOne});
+      if (edges[best].gain < gain) best = edges.size() - 1;
+    }
+    if (edges.size() == first) continue;
+    for (unsigned w : kOtherWeights) {
+      const double gain = dj.direct.bits - predicted_bits(dj, drafts[edges[best].r], w, n);
+      if (gain > edges[best].gain) edges[best] = {gain, j, edges[best].r, w};
+    }
+  }
+  std::sort(edges.begin(), edges.end(), [](const Edge& a, const Edge& b) {
+    return a.gain != b.gain ? a.gain > b.gain : (a.j != b.j ? a.j < b.j : a.r < b.r);
+  });
+  std::vector<std::uint8_t> is_ref(C, 0);
+  for (const Edge& e : edges) {
+    SegmentDraft& dj = drafts[e.j];
+    if (dj.reference != kNoReference || is_ref[e.j] || drafts[e.r].reference != kNoReference) continue;
+    dj.reference = e.r;
+    dj.weight = e.w;
+    is_ref[e.r] = 1;
+  }
+}
+
+// Encodes one drafted segment into bytes whose decode is within `bound_seg` of x on valid samples.
+// ref: the reference's coded coefficients if d.reference is set. Returns the number of non-zero coefficients
+// kept (the study's count; corrections are not coefficients).
+std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> valid, std::span<const std::int64_t> ref,
+                           unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out) {
+  if (d.all_gap) {
+    out.push_back(kAllGapSegment);
+    return 0;
+  }
+  const std::size_t n = d.x.size(), N = d.coef.size();
+  SegmentSymbols s;
+  s.bound_shift = bound_shift;
+  s.step_code = step_code;
+  s.coefficients = d.qd;
+  if (d.reference != kNoReference) {
+    // The residual's own cutoff over all N coefficients; kept only if estimated smaller than the direct coding.
+    thread_local std::vector<double> y;
+    thread_local std::vector<std::int64_t> dq;
+    residual(d, ref, d.weight, N, y, dq);
+    const Cutoff cut = choose_cutoff(y, dq, 0.0, d.step, d.bound, n, N);
+    if (cut.bits < d.direct.bits) {
+      std::size_t K = 0;
+      for (std::size_t k = 0; k < cut.k; ++k)
+        if (dq[k] != 0) K = k + 1;
+      s.coefficients.assign(dq.begin(), dq.begin() + static_cast<std::ptrdiff_t>(K));
+      s.reference = d.reference;
+      s.weight = d.weight;
+    }
+  }
+  thread_local std::vector<std::int64_t> q;
+  thread_local std::vector<double> rec;
+  rec.resize(N);
+  if (!segment_coefficients(s, s.reference == kNoReference ? std::span<const std::int64_t>() : ref, q)) {
+    // Out of the coefficient range (|q| >= 2^62, only for absurd steps): code directly.
+    s.reference = kNoReference;
+    s.weight = kWeightOne;
+    s.coefficients = d.qd;
+    q = d.qd;
+  }
+  reconstruct(s, q, base_bound, n, rec);  // the decoder's routine, corrections still empty
+  const double corr_step = 2.0 * d.bound;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!valid[i]) continue;
+    const double r = d.x[i] - rec[i];
+    if (std::fabs(r) <= d.bound) continue;
+    const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
+    if (v != 0) s.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
+  }
+  write_segment(s, n, out);
+  return static_cast<std::size_t>(std::count_if(q.begin(), q.end(), [](std::int64_t v) { return v != 0; }));
+}
 
 class MocarcDct final : public Scheme {
  public:
@@ -161,19 +329,29 @@ class MocarcDct final : public Scheme {
                 std::span<double> out) const override;
 
  private:
-  void encode_channel(const ChannelSet& cs, std::size_t c, const EncodedLayout& L, double base_bound,
-                      const ChannelPlan& plan, EncodedSet& set, std::vector<std::size_t>& kept) const {
-    std::vector<double> x(cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames),
-                          cs.x.begin() + static_cast<std::ptrdiff_t>((c + 1) * cs.n_frames));
-    const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames, cs.n_frames);
-    for (std::size_t b = 0; b < L.n_blocks; ++b) {
-      const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames);
-      const std::span<double> xb(x.data() + f0, f1 - f0);
-      fill_gaps(xb, valid.subspan(f0, f1 - f0));
+  // Encodes block b of every channel: drafts, references (spec §3.1), segments.
+  void encode_block(const ChannelSet& cs, std::size_t b, const EncodedLayout& L, double base_bound,
+                    std::span<const ChannelPlan> plans, EncodedSet& set, std::vector<std::size_t>& kept) const {
+    const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames), n = f1 - f0;
+    std::vector<SegmentDraft> drafts(cs.n_channels);
+    std::vector<double> x(n);
+    for (std::size_t c = 0; c < cs.n_channels; ++c) {
+      std::copy(cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0),
+                cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f1), x.begin());
+      const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
+      fill_gaps(x, valid);
+      const double bound = segment_bound(base_bound, plans[c].bound_shift);
+      draft_segment(x, valid, bound, segment_step(bound, plans[c].step_code), drafts[c]);
+    }
+    choose_references(drafts, n);
+    for (std::size_t c = 0; c < cs.n_channels; ++c) {
+      const SegmentDraft& d = drafts[c];
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
       seg.clear();
-      kept[c * L.n_blocks + b] =
-          encode_block(xb, valid.subspan(f0, f1 - f0), base_bound, plan.bound_shift, plan.step_code, seg);
+      const std::span<const std::int64_t> ref =
+          d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(drafts[d.reference].qd);
+      kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
+                                                plans[c].bound_shift, plans[c].step_code, base_bound, seg);
     }
   }
 };
@@ -268,22 +446,22 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     return set;
   }
 
-  auto run = [&](const std::vector<std::size_t>& chans) {
-    const unsigned threads = std::max(1u, std::min<unsigned>(options.threads, static_cast<unsigned>(chans.size())));
+  // Blocks are independent (references stay within a block, spec §3.1): they are the unit of parallelism.
+  auto run = [&] {
+    const unsigned threads = std::max(1u, std::min<unsigned>(options.threads, static_cast<unsigned>(L.n_blocks)));
     if (threads == 1) {
-      for (std::size_t c : chans) encode_channel(cs, c, L, base_bound, plans[c], set, kept);
+      for (std::size_t b = 0; b < L.n_blocks; ++b) encode_block(cs, b, L, base_bound, plans, set, kept);
       return;
     }
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t)
       pool.emplace_back([&, t] {
-        for (std::size_t i = t; i < chans.size(); i += threads) encode_channel(cs, chans[i], L, base_bound, plans[chans[i]], set, kept);
+        for (std::size_t b = t; b < L.n_blocks; b += threads) encode_block(cs, b, L, base_bound, plans, set, kept);
       });
     for (auto& th : pool) th.join();
   };
-  std::vector<std::size_t> todo(cs.n_channels);
-  for (std::size_t c = 0; c < cs.n_channels; ++c) todo[c] = c;
-  run(todo);
+  run();
+  std::vector<std::size_t> todo;
 
   // The guarantee (issue: "checked after decoding with exactly the decoder unpack uses"): decode everything
   // through the public decode(), measure, and re-encode offending channels with a finer step.
@@ -304,8 +482,10 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     }
     if (attempt >= 3)
       return input_error("mocarc-dct: could not meet the error target on channel " + std::to_string(todo[0]));
+    // A finer step for the offending channels; everything is re-encoded, since predicted segments depend on
+    // their references' coefficients.
     for (std::size_t c : todo) plans[c].step_code = plans[c].step_code > 32 ? plans[c].step_code - 32 : 0;
-    run(todo);
+    run();
   }
   set.coefficients_kept = std::accumulate(kept.begin(), kept.end(), std::uint64_t{0});
   return set;
@@ -320,20 +500,56 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
   const std::size_t len = req.frame_end - req.frame_begin;
   if (out.size() < req.channels.size() * len) return usage_error("mocarc-dct: output buffer is too small");
   if (len == 0) return {};
+  for (std::size_t c : req.channels)
+    if (c >= L.n_channels) return usage_error("mocarc-dct: channel " + std::to_string(c) + " does not exist");
   const auto [b0, b1] = blocks_needed(L, req.frame_begin, req.frame_end);
   std::vector<double> block(transform_length(L.block_frames));
-  for (std::size_t i = 0; i < req.channels.size(); ++i) {
-    const std::size_t c = req.channels[i];
-    if (c >= L.n_channels) return usage_error("mocarc-dct: channel " + std::to_string(c) + " does not exist");
-    for (std::size_t b = b0; b <= b1; ++b) {
-      const std::size_t f0 = b * L.block_frames, f1 = std::min(L.n_frames, f0 + L.block_frames);
-      auto bytes = fetch(c, b);
-      if (!bytes) return bytes.error();
-      if (block.size() < transform_length(f1 - f0)) block.resize(transform_length(f1 - f0));
-      Status st = decode_block(*bytes, chk->base_bound, f1 - f0, block);
-      if (!st) {
-        return verification_error("mocarc-dct: segment (channel " + std::to_string(c) + ", block " +
-                                  std::to_string(b) + "): " + st.error().message);
+  // Parsed segments of the current block, by channel: a reference is fetched and parsed once per block, whether
+  // it was asked for or only predicts one that was (spec §3.1: a subset decode reads the references too).
+  struct Parsed {
+    std::size_t block = kNoReference;  // the block this entry holds, kNoReference = none yet
+    SegmentSymbols symbols;
+    bool all_gap = false;
+  };
+  std::vector<Parsed> parsed(L.n_channels);
+  auto segment_error = [](std::size_t c, std::size_t b, const std::string& what) {
+    return verification_error("mocarc-dct: segment (channel " + std::to_string(c) + ", block " + std::to_string(b) +
+                              "): " + what);
+  };
+  auto parse = [&](std::size_t c, std::size_t b, std::size_t n) -> Status {
+    Parsed& p = parsed[c];
+    if (p.block == b) return {};
+    auto bytes = fetch(c, b);
+    if (!bytes) return bytes.error();
+    Status st = read_segment(*bytes, n, p.symbols, p.all_gap);
+    if (!st) return segment_error(c, b, st.error().message);
+    p.block = b;
+    return {};
+  };
+  std::vector<std::int64_t> q;
+  for (std::size_t b = b0; b <= b1; ++b) {
+    const std::size_t f0 = b * L.block_frames, f1 = std::min(L.n_frames, f0 + L.block_frames), n = f1 - f0;
+    if (block.size() < transform_length(n)) block.resize(transform_length(n));
+    for (std::size_t i = 0; i < req.channels.size(); ++i) {
+      const std::size_t c = req.channels[i];
+      MOCARC_TRY(parse(c, b, n));
+      const Parsed& p = parsed[c];
+      if (p.all_gap) {
+        std::fill(block.begin(), block.begin() + static_cast<std::ptrdiff_t>(n), 0.0);  // spec §3: gaps decode as 0
+      } else {
+        std::span<const std::int64_t> ref_q;
+        if (const std::size_t r = p.symbols.reference; r != kNoReference) {
+          // spec §3.1: the reference is another channel of this block, coded directly, with valid samples.
+          if (r >= L.n_channels || r == c) return segment_error(c, b, "reference channel " + std::to_string(r) + " is invalid");
+          MOCARC_TRY(parse(r, b, n));
+          const Parsed& pr = parsed[r];
+          if (pr.all_gap || pr.symbols.reference != kNoReference)
+            return segment_error(c, b, "reference channel " + std::to_string(r) + " is all-gap or predicted itself");
+          ref_q = pr.symbols.coefficients;
+        }
+        Status st = segment_coefficients(p.symbols, ref_q, q);
+        if (!st) return segment_error(c, b, st.error().message);
+        reconstruct(p.symbols, q, chk->base_bound, n, block);
       }
       const std::size_t a = std::max(f0, req.frame_begin), z = std::min(f1, req.frame_end);
       std::copy(block.begin() + static_cast<std::ptrdiff_t>(a - f0), block.begin() + static_cast<std::ptrdiff_t>(z - f0),

@@ -13,12 +13,19 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 2;       // spec §2: params "version" (v1 is not decoded: never released)
+inline constexpr std::int64_t kFormatVersion = 3;       // spec §2: params "version" (v1, v2 are not decoded: never released)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)
 inline constexpr std::size_t kMaxBlockFrames = 1u << 20; // spec §2: a decoder may reject larger blocks
+// spec §3.1: inter-channel prediction. A segment may name a reference channel of the same block; its
+// coefficients are q[k] = pred[k] + d[k], pred[k] = (w * q_ref[k] + 2^(kWeightShift-1)) >> kWeightShift.
+inline constexpr std::size_t kNoReference = static_cast<std::size_t>(-1);
+inline constexpr unsigned kWeightShift = 4;              // spec §3.1: w / 16
+inline constexpr unsigned kWeightOne = 1u << kWeightShift;
+inline constexpr unsigned kMaxReferenceBytes = 5;        // spec §3.1: LEB128 of channel + 1 < 2^35
+inline constexpr std::int64_t kMaxCoefficient = std::int64_t{1} << 62;  // spec §4: |q| < 2^62
 
 // Coefficient contexts (spec §6.2).
 inline constexpr unsigned kBands = 16;
@@ -64,7 +71,9 @@ inline unsigned magnitude_class(std::uint64_t s) {
 struct SegmentSymbols {
   unsigned bound_shift = 0;
   unsigned step_code = kStepCodeBias;
-  std::vector<std::int64_t> coefficients;          // K quantized DCT coefficients (the rest are zero)
+  std::size_t reference = kNoReference;            // spec §3.1: channel whose coefficients predict these, or none
+  unsigned weight = kWeightOne;                    // spec §3.1: prediction weight w (1..255), w / 16
+  std::vector<std::int64_t> coefficients;          // K coded values: q, or the residual d = q - pred if predicted
   std::vector<std::pair<std::uint32_t, std::int64_t>> corrections;  // (frame in block, value), increasing frames
 };
 
@@ -73,10 +82,22 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
 // Parses a segment for a block of n frames. all_gap is set for a block without valid samples.
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap);
 
-// spec §7: x = IDCT(q * step) + 2 * bound * correction; N = transform_length(n) values, out.size() >= N. The one reconstruction routine:
-// the encoder measures its error through it (via decode_block), the decoder uses it.
-void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std::span<double> out);
-Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std::size_t n, std::span<double> out);
+// spec §3.1: pred[k] = (w * ref[k] + 8) >> 4 (floor), in exact integer arithmetic (|w * ref| < 2^70).
+__extension__ using Int128 = __int128;  // GCC and clang
+inline Int128 predict_coefficient(std::int64_t ref, unsigned weight) {
+  constexpr std::int64_t kFast = std::int64_t{1} << 54;  // |w * ref + 8| < 2^63: 64-bit arithmetic is exact
+  if (ref < kFast && ref > -kFast) return (ref * static_cast<std::int64_t>(weight) + (1 << (kWeightShift - 1))) >> kWeightShift;
+  return (static_cast<Int128>(ref) * weight + (1 << (kWeightShift - 1))) >> kWeightShift;  // arithmetic shift
+}
+// spec §3.1: the coefficients of a segment, q[k] = pred[k] + d[k] for k < max(K, K_ref) (q = d without a
+// reference). ref_q is the reference segment's q (empty without one). Fails if some |q[k]| >= 2^62.
+Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q);
+
+// spec §7: x = IDCT(q * step) + 2 * bound * correction; N = transform_length(n) values, out.size() >= N, with
+// q the segment's coefficients (segment_coefficients). The one reconstruction routine: the encoder measures
+// its error through it (via decode), the decoder uses it.
+void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, double base_bound, std::size_t n,
+                 std::span<double> out);
 
 // Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
 void forward_dct(std::span<const double> x, std::span<double> coef);

@@ -73,6 +73,13 @@ std::uint64_t magnitude(std::int64_t v) {
 void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out) {
   out.push_back(static_cast<std::uint8_t>(s.bound_shift));
   out.push_back(static_cast<std::uint8_t>(s.step_code));
+  // spec §3.1: reference field, LEB128 of 0 (none) or channel + 1, then the weight byte.
+  std::uint64_t u = s.reference == kNoReference ? 0 : std::uint64_t{s.reference} + 1;
+  do {
+    out.push_back(static_cast<std::uint8_t>((u & 0x7F) | (u > 0x7F ? 0x80 : 0)));
+    u >>= 7;
+  } while (u != 0);
+  if (s.reference != kNoReference) out.push_back(static_cast<std::uint8_t>(s.weight));
   Models m;
   m.reset();
   RangeEncoder rc(out);
@@ -141,12 +148,32 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     all_gap = true;
     return {};
   }
-  if (bytes.size() < 2 + 4) return verification_error("mocarc-dct segment is shorter than its header");
+  if (bytes.size() < 3 + 4) return verification_error("mocarc-dct segment is shorter than its header");
   s.bound_shift = bytes[0];
   s.step_code = bytes[1];
+  // spec §3.1: reference field (LEB128, at most kMaxReferenceBytes bytes), then the weight if there is one.
+  std::size_t pos = 2;
+  std::uint64_t u = 0;
+  for (unsigned i = 0;; ++i) {
+    if (i == kMaxReferenceBytes || pos >= bytes.size())
+      return verification_error("mocarc-dct segment: reference field is damaged");
+    const std::uint8_t byte = bytes[pos++];
+    u |= std::uint64_t{byte & 0x7Fu} << (7 * i);
+    if ((byte & 0x80) == 0) {
+      if (i > 0 && byte == 0) return verification_error("mocarc-dct segment: reference field is not minimal");
+      break;
+    }
+  }
+  s.reference = u == 0 ? kNoReference : static_cast<std::size_t>(u - 1);
+  s.weight = kWeightOne;
+  if (u != 0) {
+    if (pos >= bytes.size() || bytes[pos] == 0) return verification_error("mocarc-dct segment: prediction weight is 0 or missing");
+    s.weight = bytes[pos++];
+  }
+  if (bytes.size() < pos + 4) return verification_error("mocarc-dct segment is shorter than its header");
   Models m;
   m.reset();
-  RangeDecoder rc(bytes.data() + 2, bytes.size() - 2);
+  RangeDecoder rc(bytes.data() + pos, bytes.size() - pos);
   std::uint64_t v = 0;
   const std::size_t N = transform_length(n);
   if (!get_gamma(rc, m.count, v) || v - 1 > N)
@@ -217,31 +244,34 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   return {};
 }
 
-void reconstruct(const SegmentSymbols& s, double base_bound, std::size_t n, std::span<double> out) {
+Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q) {
+  q.assign(s.coefficients.begin(), s.coefficients.end());
+  if (s.reference == kNoReference) return {};
+  // spec §3.1: q[k] = pred[k] + d[k] for k < max(K, K_ref); d[k] = 0 for k >= K, pred[k] = 0 for k >= K_ref.
+  if (q.size() < ref_q.size()) q.resize(ref_q.size(), 0);
+  for (std::size_t k = 0; k < ref_q.size(); ++k) {
+    const Int128 v = q[k] + predict_coefficient(ref_q[k], s.weight);
+    if (v >= kMaxCoefficient || v <= -kMaxCoefficient)
+      return verification_error("mocarc-dct segment: predicted coefficient out of range");
+    q[k] = static_cast<std::int64_t>(v);
+  }
+  return {};
+}
+
+void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, double base_bound, std::size_t n,
+                 std::span<double> out) {
   // spec §7: x = IDCT(q * step) + (2 * bound) * c, every product and sum in IEEE double.
   const double bound = segment_bound(base_bound, s.bound_shift);
   const double step = segment_step(bound, s.step_code);
   const std::size_t N = transform_length(n);
-  const std::size_t K = std::min(s.coefficients.size(), N);
+  const std::size_t K = std::min(q.size(), N);
   thread_local std::vector<double> coef;
   coef.resize(K);
-  for (std::size_t k = 0; k < K; ++k) coef[k] = static_cast<double>(s.coefficients[k]) * step;
+  for (std::size_t k = 0; k < K; ++k) coef[k] = static_cast<double>(q[k]) * step;
   inverse_dct(coef, K, out.first(N));  // coefficients K..N-1 are zero
   const double corr_step = 2.0 * bound;
   for (const auto& [frame, v] : s.corrections)
     if (frame < n) out[frame] += corr_step * static_cast<double>(v);
-}
-
-Status decode_block(std::span<const std::uint8_t> bytes, double base_bound, std::size_t n, std::span<double> out) {
-  thread_local SegmentSymbols s;  // keeps its capacity between blocks
-  bool all_gap = false;
-  MOCARC_TRY(read_segment(bytes, n, s, all_gap));
-  if (all_gap) {
-    std::fill(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(n), 0.0);  // spec §3: gaps decode as 0
-    return {};
-  }
-  reconstruct(s, base_bound, n, out);
-  return {};
 }
 
 }  // namespace mocarc::detail::dct
