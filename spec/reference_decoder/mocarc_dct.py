@@ -29,6 +29,7 @@ MAX_MAGNITUDE = 1 << 62
 # spec §3.1
 WEIGHT_SHIFT = 4
 MAX_REFERENCE_BYTES = 5
+MAX_REFERENCE_DEPTH = 8
 
 # spec Appendix A: initial P(bit = 0) * 2048 of every model, in the order of the model table of spec §5.2.
 INIT_PROBS = [
@@ -308,6 +309,29 @@ def parse_segment(data, n):
     return seg
 
 
+def _coefficients(seg, n, fetch, channel, links):
+    """spec §3.1: the coefficients q of a parsed segment reached after `links` references; returns (q, chain)."""
+    if links > MAX_REFERENCE_DEPTH:
+        raise ValueError("chain of references is longer than %d (or a cycle)" % MAX_REFERENCE_DEPTH)
+    q, r = list(seg["d"]), seg["reference"]
+    if r is None:
+        return q, 0
+    if fetch is None or r == channel:
+        raise ValueError("reference channel %d is invalid" % r)
+    ref = parse_segment(fetch(r), n)
+    if ref is None:
+        raise ValueError("reference channel %d is all-gap" % r)
+    ref_q, chain = _coefficients(ref, n, fetch, r, links + 1)
+    if links + chain + 1 > MAX_REFERENCE_DEPTH:
+        raise ValueError("chain of references is longer than %d" % MAX_REFERENCE_DEPTH)
+    q += [0] * max(0, len(ref_q) - len(q))
+    for k, v in enumerate(ref_q):
+        q[k] += (seg["weight"] * v + (1 << (WEIGHT_SHIFT - 1))) >> WEIGHT_SHIFT
+        if abs(q[k]) >= MAX_MAGNITUDE:
+            raise ValueError("predicted coefficient out of range")
+    return q, chain + 1
+
+
 def decode_segment(data, n, bound, fetch=None, channel=None):
     """Decodes one segment of a block of n frames (spec §3-§7). Returns float64[n].
 
@@ -315,20 +339,7 @@ def decode_segment(data, n, bound, fetch=None, channel=None):
     seg = parse_segment(data, n)
     if seg is None:
         return np.zeros(n)
-    q = list(seg["d"])
-    r = seg["reference"]
-    if r is not None:                                                     # spec §3.1
-        if fetch is None or r == channel:
-            raise ValueError("reference channel %d is invalid" % r)
-        ref = parse_segment(fetch(r), n)
-        if ref is None or ref["reference"] is not None:
-            raise ValueError("reference channel %d is all-gap or predicted itself" % r)
-        ref_q = ref["d"]
-        q += [0] * max(0, len(ref_q) - len(q))
-        for k, v in enumerate(ref_q):
-            q[k] += (seg["weight"] * v + (1 << (WEIGHT_SHIFT - 1))) >> WEIGHT_SHIFT
-            if abs(q[k]) >= MAX_MAGNITUDE:
-                raise ValueError("predicted coefficient out of range")
+    q, _ = _coefficients(seg, n, fetch, channel, 0)
     seg_bound = bound * 2.0 ** (-seg["bound_shift"] / 8.0)                # spec §3
     step = seg_bound * 2.0 ** ((seg["step_code"] - STEP_CODE_BIAS) / 16.0)  # spec §3
     N = transform_length(n)

@@ -149,19 +149,20 @@ TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
     std::vector<double> out(req.channels.size() * (f1 - f0));
     fetched.clear();
     ASSERT_TRUE(dct_scheme().decode(L, fetch, req, out).ok());
-    // Reads only what it needs, each segment once: the requested ones and their references (spec §3.1).
+    // Reads only what it needs, each segment once: the requested ones and their chains of references (spec §3.1).
     const auto [b0, b1] = dct_scheme().blocks_needed(L, f0, f1);
     std::vector<std::pair<std::size_t, std::size_t>> want;
     for (std::size_t b = b0; b <= b1; ++b)
       for (std::size_t c : req.channels) {
-        want.emplace_back(c, b);
-        detail::dct::SegmentSymbols s;
-        bool all_gap = false;
-        const std::vector<std::uint8_t>& seg = enc->segments[c * L.n_blocks + b];
-        ASSERT_TRUE(detail::dct::read_segment(seg, std::min(L.n_frames - b * L.block_frames, L.block_frames), s, all_gap).ok());
-        if (s.reference != detail::dct::kNoReference) {
-          want.emplace_back(s.reference, b);
-          ++predicted;
+        // The chain of references of (c, b).
+        for (std::size_t x = c; x != detail::dct::kNoReference;) {
+          want.emplace_back(x, b);
+          detail::dct::SegmentSymbols s;
+          bool all_gap = false;
+          const std::vector<std::uint8_t>& seg = enc->segments[x * L.n_blocks + b];
+          ASSERT_TRUE(detail::dct::read_segment(seg, std::min(L.n_frames - b * L.block_frames, L.block_frames), s, all_gap).ok());
+          if (s.reference != detail::dct::kNoReference) ++predicted;
+          x = s.reference;
         }
       }
     std::sort(want.begin(), want.end());
@@ -211,8 +212,8 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
   EXPECT_GE(static_cast<double>(detected), 0.95 * static_cast<double>(trials));
 }
 
-// spec §3.1: a reference to the segment's own channel, to a channel that does not exist, or to a predicted
-// segment is damaged.
+// spec §3.1: a reference to the segment's own channel, to a channel that does not exist, or a cycle of
+// references is damaged.
 TEST(MocarcDct, BadReferencesAreErrors) {
   const ChannelSet cs = make_channels(3000, 9, 0.2, 0.0, 12);
   EncodeOptions o;
@@ -220,22 +221,26 @@ TEST(MocarcDct, BadReferencesAreErrors) {
   auto enc = dct_scheme().encode(cs, o);
   ASSERT_TRUE(enc.ok());
   const std::size_t nb = enc->layout.n_blocks;
-  std::vector<std::size_t> predicted;  // segment indices with a one-byte reference field
+  std::vector<std::size_t> predicted;  // segment indices of block 0 with a one-byte reference field
   for (std::size_t i = 0; i < enc->segments.size(); ++i)
-    if (enc->segments[i][0] != 0xFF && enc->segments[i][2] != 0) predicted.push_back(i);
+    if (i % nb == 0 && enc->segments[i][0] != 0xFF && enc->segments[i][2] != 0) predicted.push_back(i);
   ASSERT_GE(predicted.size(), 2u);
-  const std::size_t i = predicted[0], c = i / nb;
-  std::vector<std::size_t> refs = {c + 1, 100};  // itself; channel 99 of 9
-  for (std::size_t j : predicted)
-    if (j != i && j % nb == i % nb) refs.push_back(j / nb + 1);  // a predicted channel of the same block
-  ASSERT_GE(refs.size(), 3u);
-  for (const std::size_t u : refs) {
-    EncodedSet bad = *enc;
-    bad.segments[i][2] = static_cast<std::uint8_t>(u);
+  const std::size_t i = predicted[0], j = predicted[1];
+  auto expect_damaged = [&](const EncodedSet& bad, const char* what) {
     auto d = decode_all(dct_scheme(), bad);
-    ASSERT_FALSE(d.ok()) << "reference field " << u;
+    ASSERT_FALSE(d.ok()) << what;
     EXPECT_EQ(d.error().kind, ErrorKind::verification);
-  }
+  };
+  EncodedSet bad = *enc;
+  bad.segments[i][2] = static_cast<std::uint8_t>(i / nb + 1);
+  expect_damaged(bad, "reference to itself");
+  bad = *enc;
+  bad.segments[i][2] = 100;
+  expect_damaged(bad, "reference to channel 99 of 9");
+  bad = *enc;
+  bad.segments[i][2] = static_cast<std::uint8_t>(j / nb + 1);
+  bad.segments[j][2] = static_cast<std::uint8_t>(i / nb + 1);
+  expect_damaged(bad, "cycle of two references");
 }
 
 TEST(MocarcDct, RejectsBadLayouts) {

@@ -1,9 +1,9 @@
 // mocarc-dct: the default scheme (spec/CODEC-mocarc-dct.md). Per channel and block of frames: orthonormal
 // DCT-II, uniform quantisation with a small deadzone, then a sparse correction layer with step 2*bound that
 // guarantees |decoded - x| <= bound on every valid sample, all entropy-coded with an adaptive binary range coder.
-// Within a block, a channel's coefficients may be predicted from one directly coded channel of the same axis
-// (spec §3.1, depth 1): markers on one body share their motion, 0.5 mm 2.013 -> 1.900 bits/coord on the dance
-// files (bench/README.md). Decoding a marker subset reads its segments and their references only.
+// Within a block, a channel's coefficients may be predicted from another channel of the same axis (spec §3.1,
+// chains of at most 8 references): markers on one body share their motion, 0.5 mm 2.013 -> 1.870 bits/coord on
+// the dance files (bench/README.md). Decoding a marker subset reads its segments and their references only.
 #include <algorithm>
 #include <array>
 #include <numeric>
@@ -197,15 +197,20 @@ double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned w
   return choose_cutoff(y, dq, j.tail[L], j.step, j.bound, n, N).bits;
 }
 
-// Encoder choices of the references (not part of the format). A reference must be coded directly (spec §3.1:
-// depth 1), channels of the same axis only (c % 3), candidates pre-ranked by the change of the coefficient
+// Encoder choices of the references (not part of the format). References within a block form chains of at most
+// kEncoderReferenceDepth links (spec §3.1), channels of the same axis only (c % 3), candidates pre-ranked by the change of the coefficient
 // bits over the reference's support when subtracting its coefficients, the best kCandidates of them
 // estimated with the cutoff model.
 constexpr std::size_t kCandidates = 3;
+// Longest chain of references the encoder makes (the format allows kMaxReferenceDepth). Dance files, 0.5 / 1.0 mm
+// total bits/coord: depth 1 1.900 / 1.329, 2 1.881 / 1.311, 4 1.873 / 1.301, 8 1.870 / 1.297 (= unlimited).
+// A one-marker decode of choreonet/14 at 1.0 mm reads 4.9 segments per block at depth 1, 11.4 at depth 8.
+constexpr std::size_t kEncoderReferenceDepth = kMaxReferenceDepth;
 constexpr unsigned kOtherWeights[] = {8, 12, 14, 18};  // w / 16, besides w = 16
 
-// Chooses the references of one block (drafts of all channels): greedy on the estimated gain, each channel
-// either coded directly or predicted from a directly coded one.
+// Chooses the references of one block (drafts of all channels): greedy on the estimated gain, largest first,
+// each channel either coded directly or predicted from another, without cycles and chains longer than the limit.
+// The gains are estimated against the reference's direct coding (its final coefficients may differ slightly).
 void choose_references(std::span<SegmentDraft> drafts, std::size_t n) {
   struct Edge {
     double gain;
@@ -251,13 +256,34 @@ void choose_references(std::span<SegmentDraft> drafts, std::size_t n) {
   std::sort(edges.begin(), edges.end(), [](const Edge& a, const Edge& b) {
     return a.gain != b.gain ? a.gain > b.gain : (a.j != b.j ? a.j < b.j : a.r < b.r);
   });
-  std::vector<std::uint8_t> is_ref(C, 0);
+  // parent[c]: the chosen reference; a chain c -> parent -> ... has at most kMaxReferenceDepth links (spec §3.1).
+  std::vector<std::size_t> parent(C, kNoReference);
+  auto depth_of = [&](std::size_t c) {
+    std::size_t d = 0;
+    for (; parent[c] != kNoReference; c = parent[c]) ++d;
+    return d;
+  };
+  auto height_of = [&](std::size_t j) {  // the longest chain ending at j
+    std::size_t h = 0;
+    for (std::size_t x = 0; x < C; ++x) {
+      std::size_t t = 0;
+      for (std::size_t y = x; y != kNoReference && y != j; y = parent[y]) ++t;
+      bool reaches = false;
+      for (std::size_t y = x; y != kNoReference; y = parent[y])
+        if (y == j) reaches = true;
+      if (reaches) h = std::max(h, t);
+    }
+    return h;
+  };
   for (const Edge& e : edges) {
-    SegmentDraft& dj = drafts[e.j];
-    if (dj.reference != kNoReference || is_ref[e.j] || drafts[e.r].reference != kNoReference) continue;
-    dj.reference = e.r;
-    dj.weight = e.w;
-    is_ref[e.r] = 1;
+    if (parent[e.j] != kNoReference) continue;
+    bool cycle = false;
+    for (std::size_t y = e.r; y != kNoReference; y = parent[y])
+      if (y == e.j) cycle = true;
+    if (cycle || depth_of(e.r) + 1 + height_of(e.j) > kEncoderReferenceDepth) continue;
+    parent[e.j] = e.r;
+    drafts[e.j].reference = e.r;
+    drafts[e.j].weight = e.w;
   }
 }
 
@@ -265,7 +291,9 @@ void choose_references(std::span<SegmentDraft> drafts, std::size_t n) {
 // ref: the reference's coded coefficients if d.reference is set. Returns the number of non-zero coefficients
 // kept (the study's count; corrections are not coefficients).
 std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> valid, std::span<const std::int64_t> ref,
-                           unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out) {
+                           unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
+                           std::vector<std::int64_t>& q) {
+  q.clear();
   if (d.all_gap) {
     out.push_back(kAllGapSegment);
     return 0;
@@ -290,7 +318,6 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> 
       s.weight = d.weight;
     }
   }
-  thread_local std::vector<std::int64_t> q;
   thread_local std::vector<double> rec;
   rec.resize(N);
   if (!segment_coefficients(s, s.reference == kNoReference ? std::span<const std::int64_t>() : ref, q)) {
@@ -344,14 +371,22 @@ class MocarcDct final : public Scheme {
       draft_segment(x, valid, bound, segment_step(bound, plans[c].step_code), drafts[c]);
     }
     choose_references(drafts, n);
+    // References first (spec §3.1): a predicted segment needs its reference's final coefficients.
+    std::vector<std::size_t> order(cs.n_channels), depth(cs.n_channels, 0);
     for (std::size_t c = 0; c < cs.n_channels; ++c) {
+      order[c] = c;
+      for (std::size_t y = c; drafts[y].reference != kNoReference; y = drafts[y].reference) ++depth[c];
+    }
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t z) { return depth[a] < depth[z]; });
+    std::vector<std::vector<std::int64_t>> final_q(cs.n_channels);
+    for (std::size_t c : order) {
       const SegmentDraft& d = drafts[c];
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
       seg.clear();
       const std::span<const std::int64_t> ref =
-          d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(drafts[d.reference].qd);
+          d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
       kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
-                                                plans[c].bound_shift, plans[c].step_code, base_bound, seg);
+                                                plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c]);
     }
   }
 };
@@ -507,9 +542,12 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
   // Parsed segments of the current block, by channel: a reference is fetched and parsed once per block, whether
   // it was asked for or only predicts one that was (spec §3.1: a subset decode reads the references too).
   struct Parsed {
-    std::size_t block = kNoReference;  // the block this entry holds, kNoReference = none yet
+    std::size_t block = kNoReference;     // the block this entry holds, kNoReference = none yet
+    std::size_t resolved = kNoReference;  // the block whose q is computed
     SegmentSymbols symbols;
     bool all_gap = false;
+    std::vector<std::int64_t> q;          // spec §3.1: the coefficients, after the prediction
+    std::size_t chain = 0;                // spec §3.1: references from this segment to one without a reference
   };
   std::vector<Parsed> parsed(L.n_channels);
   auto segment_error = [](std::size_t c, std::size_t b, const std::string& what) {
@@ -526,30 +564,45 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
     p.block = b;
     return {};
   };
-  std::vector<std::int64_t> q;
+  // The coefficients of segment (c, b), `links` references away from the segment asked for (spec §3.1).
+  auto resolve = [&](auto& self, std::size_t c, std::size_t b, std::size_t n, std::size_t links) -> Status {
+    MOCARC_TRY(parse(c, b, n));
+    Parsed& p = parsed[c];
+    // spec §3.1: a chain has at most kMaxReferenceDepth links; a cycle recurses until it is too long.
+    if (links > kMaxReferenceDepth || (p.resolved == b && links + p.chain > kMaxReferenceDepth))
+      return segment_error(c, b, "chain of references is longer than " + std::to_string(kMaxReferenceDepth) + " (or a cycle)");
+    if (p.resolved == b) return {};
+    if (p.all_gap) {
+      if (links > 0) return segment_error(c, b, "an all-gap segment is a reference");
+      p.q.clear();
+      p.chain = 0;
+      p.resolved = b;
+      return {};
+    }
+    std::span<const std::int64_t> ref_q;
+    p.chain = 0;
+    if (const std::size_t r = p.symbols.reference; r != kNoReference) {
+      if (r >= L.n_channels || r == c) return segment_error(c, b, "reference channel " + std::to_string(r) + " is invalid");
+      MOCARC_TRY(self(self, r, b, n, links + 1));
+      ref_q = parsed[r].q;
+      p.chain = parsed[r].chain + 1;
+    }
+    Status st = segment_coefficients(p.symbols, ref_q, p.q);
+    if (!st) return segment_error(c, b, st.error().message);
+    p.resolved = b;
+    return {};
+  };
   for (std::size_t b = b0; b <= b1; ++b) {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(L.n_frames, f0 + L.block_frames), n = f1 - f0;
     if (block.size() < transform_length(n)) block.resize(transform_length(n));
     for (std::size_t i = 0; i < req.channels.size(); ++i) {
       const std::size_t c = req.channels[i];
-      MOCARC_TRY(parse(c, b, n));
+      MOCARC_TRY(resolve(resolve, c, b, n, 0));
       const Parsed& p = parsed[c];
       if (p.all_gap) {
         std::fill(block.begin(), block.begin() + static_cast<std::ptrdiff_t>(n), 0.0);  // spec §3: gaps decode as 0
       } else {
-        std::span<const std::int64_t> ref_q;
-        if (const std::size_t r = p.symbols.reference; r != kNoReference) {
-          // spec §3.1: the reference is another channel of this block, coded directly, with valid samples.
-          if (r >= L.n_channels || r == c) return segment_error(c, b, "reference channel " + std::to_string(r) + " is invalid");
-          MOCARC_TRY(parse(r, b, n));
-          const Parsed& pr = parsed[r];
-          if (pr.all_gap || pr.symbols.reference != kNoReference)
-            return segment_error(c, b, "reference channel " + std::to_string(r) + " is all-gap or predicted itself");
-          ref_q = pr.symbols.coefficients;
-        }
-        Status st = segment_coefficients(p.symbols, ref_q, q);
-        if (!st) return segment_error(c, b, st.error().message);
-        reconstruct(p.symbols, q, chk->base_bound, n, block);
+        reconstruct(p.symbols, p.q, chk->base_bound, n, block);
       }
       const std::size_t a = std::max(f0, req.frame_begin), z = std::min(f1, req.frame_end);
       std::copy(block.begin() + static_cast<std::ptrdiff_t>(a - f0), block.begin() + static_cast<std::ptrdiff_t>(z - f0),

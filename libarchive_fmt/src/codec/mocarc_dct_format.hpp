@@ -25,6 +25,7 @@ inline constexpr std::size_t kNoReference = static_cast<std::size_t>(-1);
 inline constexpr unsigned kWeightShift = 4;              // spec §3.1: w / 16
 inline constexpr unsigned kWeightOne = 1u << kWeightShift;
 inline constexpr unsigned kMaxReferenceBytes = 5;        // spec §3.1: LEB128 of channel + 1 < 2^35
+inline constexpr std::size_t kMaxReferenceDepth = 8;     // spec §3.1: longest chain of references a decoder follows
 inline constexpr std::int64_t kMaxCoefficient = std::int64_t{1} << 62;  // spec §4: |q| < 2^62
 
 // Coefficient contexts (spec §6.2).
