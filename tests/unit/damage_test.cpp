@@ -128,6 +128,8 @@ TEST(Damage, CliOnDamagedArchives) {
   auto r = test::run_mocarc("pack " + test::q(test::sample("Eb015pi.c3d")) + " -o " + test::q(good));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string bytes = test::slurp(good);
+  const std::string good_csv = dir.file("good.csv");
+  ASSERT_EQ(test::run_mocarc("unpack " + test::q(good) + " -o " + test::q(good_csv)).exit_code, 0);
   for (int i = 1; i <= 6; ++i) {
     for (bool flip : {false, true}) {
       std::string b = bytes;
@@ -137,7 +139,10 @@ TEST(Damage, CliOnDamagedArchives) {
       const std::string bad = dir.file("bad" + std::to_string(i) + (flip ? "f" : "t") + ".mocarc");
       test::write_text(bad, b);
       auto v = test::run_mocarc("verify " + test::q(bad));
-      EXPECT_TRUE(v.exit_code == 1 || v.exit_code == 3) << bad << ": " << v.exit_code << v.out << v.err;
+      // A flipped byte may fall in space HDF5 leaves unused (alignment, free space): then verify is right to
+      // accept the file, and it must read exactly as the good one (checked below).
+      const bool unused_byte = flip && v.exit_code == 0;
+      EXPECT_TRUE(v.exit_code == 1 || v.exit_code == 3 || unused_byte) << bad << ": " << v.exit_code << v.out << v.err;
       auto in = test::run_mocarc("inspect " + test::q(bad));
       EXPECT_TRUE(in.exit_code == 0 || in.exit_code == 1 || in.exit_code == 3) << in.exit_code << in.err;
       const std::string out = dir.file("out" + std::to_string(i) + ".csv");
@@ -145,6 +150,10 @@ TEST(Damage, CliOnDamagedArchives) {
       EXPECT_TRUE(u.exit_code == 1 || u.exit_code == 3 || (u.exit_code == 0 && flip)) << u.exit_code << u.err;
       if (u.exit_code != 0) {
         EXPECT_FALSE(std::filesystem::exists(out));
+      }
+      if (unused_byte) {
+        EXPECT_EQ(u.exit_code, 0) << bad;
+        EXPECT_EQ(test::slurp(out), test::slurp(good_csv)) << bad << ": accepted by verify but reads differently";
       }
       std::filesystem::remove(out);
     }
