@@ -2,7 +2,7 @@
 // DCT-II, uniform quantisation with a small deadzone, then a sparse correction layer with step 2*bound that
 // guarantees |decoded - x| <= bound on every valid sample, all entropy-coded with an adaptive binary range coder.
 // Within a block, a channel's coefficients may be predicted from another channel of the same axis (spec §3.1,
-// chains of at most 8 references): markers on one body share their motion, 0.5 mm 2.013 -> 1.870 bits/coord on
+// chains of at most 8 references): markers on one body share their motion, 0.5 mm 2.013 -> 1.857 bits/coord on
 // the dance files (bench/README.md). Decoding a marker subset reads its segments and their references only.
 #include <algorithm>
 #include <array>
@@ -23,7 +23,10 @@ using namespace dct;
 
 // Encoder choices (not part of the format: any values decode).
 constexpr unsigned kStepCodeDefault = kStepCodeBias + 16;  // step = 2 * bound: measured best of 1.5/2/2.5/3 x bound
-constexpr double kDeadzone = 0.15;                         // rounding offset towards zero for k >= 1 (0.1-0.2 best)
+constexpr double kDeadzone = 0.15;
+// The same for prediction residuals (spec §3.1): dance files 0.5 / 1.0 mm, 0.15 1.870 / 1.293, 0.10 1.860 / 1.286,
+// 0.05 1.857 / 1.284, 0 1.861 / 1.288 (a deadzone pulls q towards the prediction, which is biased).
+constexpr double kResidualDeadzone = 0.05;                         // rounding offset towards zero for k >= 1 (0.1-0.2 best)
 
 // Cost model of the cutoff choice (choose_cutoff): estimated bits of a quantized coefficient k >= 1 and of one
 // correction. Rough fits to the range coder on the dance files; only the choice of the cutoff depends on them.
@@ -99,8 +102,8 @@ Cutoff choose_cutoff(std::span<const double> coef, std::span<const std::int64_t>
 std::uint64_t magnitude(std::int64_t v) { return static_cast<std::uint64_t>(v < 0 ? -v : v); }
 
 // Quantizes X / step: k = 0 rounds, k >= 1 has the deadzone (spec §8).
-std::int64_t quantize(double v, bool dc) {
-  const double t = std::fabs(v) + (dc ? 0.5 : 0.5 - kDeadzone);
+std::int64_t quantize(double v, bool dc, double deadzone = kDeadzone) {
+  const double t = std::fabs(v) + (dc ? 0.5 : 0.5 - deadzone);
   const std::int64_t m = static_cast<std::int64_t>(std::floor(std::min(t, 4.0e18)));
   return v < 0 ? -m : m;
 }
@@ -182,7 +185,7 @@ void residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsign
   dq.assign(j.q.begin(), j.q.begin() + static_cast<std::ptrdiff_t>(L));
   for (std::size_t k = 0; k < q_ref.size(); ++k) {
     y[k] -= static_cast<double>(predict_coefficient(q_ref[k], weight)) * j.step;
-    dq[k] = quantize(y[k] / j.step, k == 0);
+    dq[k] = quantize(y[k] / j.step, k == 0, kResidualDeadzone);
   }
 }
 
