@@ -153,11 +153,17 @@ def main(argv):
         for p in bad:
             print("%s: %s: digest mismatch" % (path, p), file=sys.stderr)
         sums = codec["decoded_sums"][()]
+        # spec §8.2: weight 1 + ((f * 40503) mod 65536) / 65536 of stored frame f
+        w = 1.0 + ((np.arange(nf, dtype=np.uint64) * 40503) % 65536).astype(np.float64) / 65536.0
+        if sums.shape != (C,):
+            print("%s: /codec/decoded_sums has the wrong shape" % path, file=sys.stderr)
+            bad.append("decoded_sums")
+            sums = np.full(C, np.nan)
         for c in range(C):
-            v = x[c][present[:, c // 3]]
-            s, q = float(np.sum(v)), float(np.sum(v * v))
-            big = max(abs(q), abs(sums[c, 1]))
-            if abs(s - sums[c, 0]) > 1e-9 * math.sqrt(len(v) * big) or abs(q - sums[c, 1]) > 1e-9 * big:
+            keep = present[:, c // 3]
+            v, wv = x[c][keep], w[keep]
+            s, a = float(np.sum(wv * v)), float(np.sum(wv * np.abs(v)))
+            if not (math.isfinite(s) and math.isfinite(sums[c]) and abs(s - sums[c]) <= 1e-9 * a):
                 print("%s: marker %s: decoded content differs" % (path, names[c // 3]), file=sys.stderr)
                 bad.append(c)
         status = 1 if bad else 0

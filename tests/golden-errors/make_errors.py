@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Regenerates the files of tests/golden-errors/ from tests/golden/v1.0/synthetic-mocarc-dct.mocarc and the
+"""Regenerates the files of tests/golden-errors/ from tests/golden/v1.1/synthetic-mocarc-dct.mocarc and the
 samples. Each must be rejected as MANIFEST.tsv says (golden_errors_test.cpp). Needs h5py and numpy.
 Usage: /usr/bin/python3 tests/golden-errors/make_errors.py"""
 import os, shutil, struct
@@ -7,7 +7,7 @@ import h5py, numpy as np
 
 here = os.path.dirname(os.path.abspath(__file__))
 root = os.path.dirname(os.path.dirname(here))
-good = os.path.join(root, "tests/golden/v1.0/synthetic-mocarc-dct.mocarc")
+good = os.path.join(root, "tests/golden/v1.1/synthetic-mocarc-dct.mocarc")
 
 def copy(name):
     p = os.path.join(here, name)

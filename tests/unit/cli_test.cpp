@@ -144,7 +144,7 @@ TEST_F(Cli, InspectJsonShowsMetadataAndScheme) {
   EXPECT_EQ(j["metadata"]["section"], "part 3");
   EXPECT_EQ(j["metadata"].size(), 3u) << "only the given metadata, not the fixity digest";
   EXPECT_FALSE(j["scheme"]["params"].contains("fixity_sha256"));
-  EXPECT_EQ(j["format_version"], "1.0");
+  EXPECT_EQ(j["format_version"], "1.1");
   EXPECT_EQ(j["recording"]["markers"], 2);
   EXPECT_EQ(j["recording"]["frames"], 4);
   EXPECT_EQ(j["recording"]["gap_samples"], 1);

@@ -9,9 +9,9 @@ namespace mocarc::format {
 
 inline constexpr std::string_view kFormatName = "mocarc";
 inline constexpr int kVersionMajor = 1;  // an old reader must refuse a file of a newer major version
-inline constexpr int kVersionMinor = 0;  // a newer minor adds only parts an old reader may ignore
-inline constexpr std::string_view kVersion = "1.0";
-inline constexpr std::string_view kMinReaderVersion = "1.0";
+inline constexpr int kVersionMinor = 1;  // a newer minor adds only parts an old reader may ignore
+inline constexpr std::string_view kVersion = "1.1";
+inline constexpr std::string_view kMinReaderVersion = "1.1";
 inline constexpr std::string_view kSpecDate = "2026-12-14";
 
 // HDF5 paths (spec/FORMAT.md §3).

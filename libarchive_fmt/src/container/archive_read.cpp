@@ -433,8 +433,8 @@ std::vector<IntegrityCheck> ArchiveReader::check_decoded(const Recording& decode
   const ArchiveSummary& S = I.summary;
   std::vector<IntegrityCheck> out;
   const std::size_t nm = S.marker_names.size(), nc = 3 * nm;
-  auto sums = h5::read_numeric_dataset<double>(I.file.get(), fixity::kDecodedSums, H5T_NATIVE_DOUBLE, 2 * nc);
-  if (!sums || sums->size() != 2 * nc) {
+  auto sums = h5::read_numeric_dataset<double>(I.file.get(), fixity::kDecodedSums, H5T_NATIVE_DOUBLE, nc);
+  if (!sums || sums->size() != nc) {
     out.push_back({fixity::kDecodedSums, "decoded_sums", false,
                    I.path + ": " + fixity::kDecodedSums + (sums ? " has the wrong shape" : " is missing or unreadable")});
     return out;
@@ -448,17 +448,15 @@ std::vector<IntegrityCheck> ArchiveReader::check_decoded(const Recording& decode
   for (std::size_t m = 0; m < nm; ++m) {
     std::string bad;
     for (int a = 0; a < 3; ++a) {
-      double s = 0, q = 0;
-      std::uint64_t n = 0;
+      double s = 0, w_abs = 0;
       for (std::size_t f = 0; f < S.n_frames; ++f) {
         if (!I.valid[f * nm + m]) continue;
-        const double x = decoded.at(f, m, a);
-        s += x;
-        q += x * x;
-        ++n;
+        const double x = decoded.at(f, m, a), w = fixity::sum_weight(f);
+        s += w * x;
+        w_abs += w * std::fabs(x);
       }
       const std::size_t c = 3 * m + static_cast<std::size_t>(a);
-      if (!fixity::sums_agree((*sums)[2 * c], (*sums)[2 * c + 1], s, q, n)) bad += std::string(bad.empty() ? "" : ",") + axes[a];
+      if (!fixity::sums_agree((*sums)[c], s, w_abs)) bad += std::string(bad.empty() ? "" : ",") + axes[a];
     }
     if (!bad.empty()) {
       all_ok = false;
@@ -503,7 +501,9 @@ std::vector<IntegrityCheck> ArchiveReader::check_all() const {
       stored_rate = std::max(stored_rate, e.error_rate[a]);
     }
   const bool abs = S.target.kind == TargetKind::max_abs_error;
-  const bool within = abs ? stored_mm <= S.target.value : stored_rate <= S.target.value;
+  // The tables are float32 rounded up (spec §3.6): compare with the bound rounded the same way.
+  const double bound = layout::round_up_float32(S.target.value);
+  const bool within = abs ? stored_mm <= bound : stored_rate <= bound;
   out.push_back({format::kCodecGroup, "bound", within, within ? "" : I.path + ": the stored errors exceed the stored bound"});
   return out;
 }

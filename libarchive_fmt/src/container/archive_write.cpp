@@ -2,6 +2,7 @@
 // recording's archive is dominated by its coefficients, not by HDF5 structure (spec §3.1).
 #include <zstd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -35,18 +36,21 @@ std::string now_utc_iso8601() {
   return buf;
 }
 
-h5::Handle group_creation_plist() {
+h5::Handle group_creation_plist(unsigned n_links) {
   // Track attribute creation order so metadata comes back in the order the user gave it.
   // Tracked but not indexed, and compact up to 256 attributes: they stay in the object header instead of
   // a dense-storage B-tree and heap (about 4 KiB saved per group).
   h5::Handle p = h5::object_create_plist(H5P_GROUP_CREATE);
   H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED);
   H5Pset_attr_phase_change(p.get(), 256, 200);
+  // The object header is sized for the links the group will hold (HDF5's default guesses 4 links), so an
+  // empty group does not carry unused header space (spec §3.1).
+  H5Pset_est_link_info(p.get(), n_links, 16);
   return p;
 }
 
-Result<h5::Handle> make_group(hid_t file, const char* path) {
-  h5::Handle gcpl = group_creation_plist();
+Result<h5::Handle> make_group(hid_t file, const char* path, unsigned n_links) {
+  h5::Handle gcpl = group_creation_plist(n_links);
   h5::Handle g(H5Gcreate2(file, path, H5P_DEFAULT, gcpl.get(), H5P_DEFAULT));
   if (!g.valid()) return output_error(std::string("cannot create group ") + path + ": " + h5::error_stack_text());
   return g;
@@ -113,18 +117,35 @@ Status write_events(hid_t rec_group, const std::vector<Event>& events) {
   return {};
 }
 
-Status write_attachments(hid_t file, const std::vector<Attachment>& attachments) {
-  if (attachments.empty()) return {};
-  auto g = make_group(file, format::kAttachmentsGroup);
-  if (!g) return g.error();
-  for (std::size_t idx = 0; idx < attachments.size(); ++idx) {
-    const Attachment& a = attachments[idx];
+// An attachment as stored: its zstd frame beside what describes the raw bytes (spec §3.4).
+struct StoredAttachment {
+  const Attachment* source = nullptr;
+  std::vector<std::uint8_t> z;
+};
+
+Result<std::vector<StoredAttachment>> compress_attachments(const std::vector<Attachment>& attachments) {
+  std::vector<StoredAttachment> out;
+  for (const Attachment& a : attachments) {
     if (a.name.empty() || a.name.find('/') != std::string::npos || a.name == "." )
       return output_error("attachment name '" + a.name + "' cannot be stored");
-    std::vector<std::uint8_t> z(ZSTD_compressBound(a.bytes.size()));
-    const std::size_t zn = ZSTD_compress(z.data(), z.size(), a.bytes.data(), a.bytes.size(), 19);
+    StoredAttachment s;
+    s.source = &a;
+    s.z.resize(ZSTD_compressBound(a.bytes.size()));
+    const std::size_t zn = ZSTD_compress(s.z.data(), s.z.size(), a.bytes.data(), a.bytes.size(), 19);
     if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on attachment ") + a.name + ": " + ZSTD_getErrorName(zn));
-    z.resize(zn);
+    s.z.resize(zn);
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+Status write_attachments(hid_t file, const std::vector<StoredAttachment>& attachments) {
+  if (attachments.empty()) return {};
+  auto g = make_group(file, format::kAttachmentsGroup, static_cast<unsigned>(attachments.size()));
+  if (!g) return g.error();
+  for (std::size_t idx = 0; idx < attachments.size(); ++idx) {
+    const Attachment& a = *attachments[idx].source;
+    const std::vector<std::uint8_t>& z = attachments[idx].z;
     const std::string path = a.name;
     MOCARC_TRY(h5::write_numeric_dataset(g->get(), path.c_str(), H5T_NATIVE_UINT8, {z.size()}, z.data(), 1));
     h5::Handle d(H5Dopen2(g->get(), path.c_str(), H5P_DEFAULT));
@@ -137,7 +158,8 @@ Status write_attachments(hid_t file, const std::vector<Attachment>& attachments)
   return {};
 }
 
-Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info) {
+Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info,
+                 const std::vector<StoredAttachment>& attachments) {
   const EncodedLayout& L = enc.layout;
   const double mm_per_unit = millimetres_per_unit(rec.units);
   // Root: what this file is (spec §3.2).
@@ -156,9 +178,9 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
                                      "mocarc archive format " + std::string(format::kVersion) + " (" +
                                          std::string(format::kSpecDate) + "), spec/FORMAT.md"));
   }
-  // Descriptive metadata, in the order given.
-  {
-    auto g = make_group(file, format::kMetadataGroup);
+  // Descriptive metadata, in the order given; no group when there is none (spec §3.5).
+  if (!info.metadata.empty()) {
+    auto g = make_group(file, format::kMetadataGroup, 0);
     if (!g) return g.error();
     for (const auto& [k, v] : info.metadata) {
       if (k.empty() || k.find('/') != std::string::npos) return usage_error("metadata key '" + k + "' is not allowed");
@@ -167,7 +189,8 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
   }
   // The recording: everything but the coordinates, exactly.
   {
-    auto g = make_group(file, format::kRecordingGroup);
+    auto g = make_group(file, format::kRecordingGroup,
+                        2 + !rec.properties.empty() + !rec.events.empty() + !rec.warnings.empty());
     if (!g) return g.error();
     const hid_t r = g->get();
     MOCARC_TRY(h5::write_double_attr(r, "rate_hz", rec.rate_hz));
@@ -184,7 +207,7 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
     if (!rec.properties.empty()) {
       // One text attribute per property, in order: each only as long as its value (spec §3.3).
-      auto pg = make_group(file, format::kProperties);
+      auto pg = make_group(file, format::kProperties, 0);
       if (!pg) return pg.error();
       for (const auto& [k, v] : rec.properties) {
         if (k.empty() || H5Aexists(pg->get(), k.c_str()) > 0)
@@ -195,10 +218,10 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(write_events(r, rec.events));
     if (!rec.warnings.empty()) MOCARC_TRY(h5::write_string_dataset(r, "warnings", rec.warnings));
   }
-  MOCARC_TRY(write_attachments(file, rec.attachments));
+  MOCARC_TRY(write_attachments(file, attachments));
   // The coded coordinates.
   {
-    auto g = make_group(file, format::kCodecGroup);
+    auto g = make_group(file, format::kCodecGroup, 6);
     if (!g) return g.error();
     const hid_t c = g->get();
     MOCARC_TRY(h5::write_string_attr(c, "scheme", L.scheme));
@@ -209,7 +232,7 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_string_attr(c, "target_kind", layout::target_kind_name(info.target.kind)));
     MOCARC_TRY(h5::write_double_attr(c, "target_value", info.target.value));
     MOCARC_TRY(h5::write_uint_attr(c, "coefficients_kept", enc.coefficients_kept));
-    auto p = make_group(file, format::kCodecParamsGroup);
+    auto p = make_group(file, format::kCodecParamsGroup, 0);
     if (!p) return p.error();
     MOCARC_TRY(write_params(p->get(), L.params));
     std::vector<std::uint64_t> index(enc.segments.size() + 1, 0);
@@ -222,25 +245,32 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     std::vector<std::uint8_t> payload;
     payload.reserve(total);
     for (const auto& s : enc.segments) payload.insert(payload.end(), s.begin(), s.end());
-    if (total <= 0xffffffffu) {
-      // uint32 when the payload allows it: half the index bytes (readers accept any integer type, spec §1).
+    // The smallest unsigned type that holds the payload length (readers accept any integer type, spec §3.6).
+    if (total <= 0xffffu) {
+      std::vector<std::uint16_t> index16(index.begin(), index.end());
+      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT16, {index16.size()}, index16.data(), 2));
+    } else if (total <= 0xffffffffu) {
       std::vector<std::uint32_t> index32(index.begin(), index.end());
       MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT32, {index32.size()}, index32.data(), 4));
     } else {
       MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT64, {index.size()}, index.data(), 8));
     }
     MOCARC_TRY(write_payload(c, payload));
-    std::vector<double> err_mm(enc.max_abs_error.size());
-    for (std::size_t i = 0; i < err_mm.size(); ++i) err_mm[i] = enc.max_abs_error[i] * mm_per_unit;
-    MOCARC_TRY(h5::write_numeric_dataset(c, "max_abs_error_mm", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, err_mm.data(), 8));
-    MOCARC_TRY(h5::write_numeric_dataset(c, "error_rate", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, enc.error_rate.data(), 8));
+    // float32, rounded up: seven significant digits of a measured error, never below it (spec §3.6).
+    std::vector<float> err_mm(enc.max_abs_error.size()), err_rate(enc.error_rate.size());
+    for (std::size_t i = 0; i < err_mm.size(); ++i)
+      err_mm[i] = static_cast<float>(layout::round_up_float32(enc.max_abs_error[i] * mm_per_unit));
+    for (std::size_t i = 0; i < err_rate.size(); ++i)
+      err_rate[i] = static_cast<float>(layout::round_up_float32(enc.error_rate[i]));
+    MOCARC_TRY(h5::write_numeric_dataset(c, "max_abs_error_mm", H5T_NATIVE_FLOAT, {rec.n_markers(), 3}, err_mm.data(), 4));
+    MOCARC_TRY(h5::write_numeric_dataset(c, "error_rate", H5T_NATIVE_FLOAT, {rec.n_markers(), 3}, err_rate.data(), 4));
     // The decoded-content sums (spec §8.2), FLAC's MD5 of the decoded audio made robust to last-bit rounding.
     const Scheme* scheme = find_scheme(L.scheme);
     if (!scheme) return output_error("unknown scheme " + L.scheme);
     auto decoded = decode_all(*scheme, enc);
     if (!decoded) return output_error("the encoded set cannot be decoded: " + decoded.error().message);
     const std::vector<double> sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
-    MOCARC_TRY(h5::write_numeric_dataset(c, "decoded_sums", H5T_NATIVE_DOUBLE, {L.n_channels, 2}, sums.data(), 8));
+    MOCARC_TRY(h5::write_numeric_dataset(c, "decoded_sums", H5T_NATIVE_DOUBLE, {L.n_channels}, sums.data(), 8));
   }
   return {};
 }
@@ -311,18 +341,33 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     H5Pset_small_data_block_size(fapl.get(), 256);
     return fapl;
   };
+  auto attachments = compress_attachments(rec.attachments);
+  if (!attachments) return Error{attachments.error().kind, path + ": " + attachments.error().message};
+  // The most chunks any chunked dataset will have: the payload's, or a large attachment's, or the gaps'.
+  hsize_t max_chunks = 0;
+  {
+    std::uint64_t payload = 0;
+    for (const auto& seg : enc.segments) payload += seg.size();
+    max_chunks = std::max<hsize_t>(1, (payload + format::kPayloadChunkBytes - 1) / format::kPayloadChunkBytes);
+    for (const auto& a : *attachments) max_chunks = std::max(max_chunks, h5::numeric_chunks({a.z.size()}, 1));
+    const std::size_t gap_rows = layout::gap_intervals(rec).size() / 3;
+    max_chunks = std::max(max_chunks, h5::numeric_chunks({gap_rows, 3}, 4));
+  }
   Status st;
   std::vector<std::uint8_t> image;
   {
     h5::Handle fapl = make_fapl();
     h5::Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
     H5Pset_attr_phase_change(fcpl.get(), 256, 200);  // root attributes stay in its object header
-    // Chunk-index B-tree nodes of 2k entries: the default k = 32 costs 2 KiB per chunked dataset, which would
-    // dominate a short recording's archive (spec §3.1).
-    H5Pset_istore_k(fcpl.get(), 4);
+    H5Pset_est_link_info(fcpl.get(), 4, 16);           // the root holds at most four groups
+    // Chunk-index B-tree nodes hold 2k entries and cost about 48 + 64 k bytes whether full or not: the
+    // default k = 32 costs 2 KiB per chunked dataset, which would dominate a short recording's archive. k is
+    // chosen so that one node holds the chunks of the largest chunked dataset (k = 1, a 112-byte node, for a
+    // short recording), at most k = 32 (spec §3.1).
+    H5Pset_istore_k(fcpl.get(), static_cast<unsigned>(std::clamp<hsize_t>((max_chunks + 1) / 2, 1, 32)));
     h5::Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()));
     if (!file.valid()) return output_error(path + ": cannot create the archive: " + h5::error_stack_text());
-    st = write_all(file.get(), rec, enc, info);
+    st = write_all(file.get(), rec, enc, info, *attachments);
     if (st) st = file_image(file.get(), image);
   }
   if (st) {

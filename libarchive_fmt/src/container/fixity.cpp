@@ -362,32 +362,25 @@ std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes) 
   return out;
 }
 
+double sum_weight(std::uint64_t f) { return 1.0 + static_cast<double>((f * 40503u) % 65536u) / 65536.0; }
+
 std::vector<double> decoded_sums(const std::vector<double>& decoded, std::size_t n_frames, std::size_t n_channels,
                                  const std::vector<std::uint8_t>& valid) {
   const std::size_t nm = n_channels / 3;
-  std::vector<double> out(2 * n_channels, 0.0);
+  std::vector<double> out(n_channels, 0.0);
   for (std::size_t c = 0; c < n_channels; ++c) {
-    double s = 0, q = 0;
-    for (std::size_t f = 0; f < n_frames; ++f) {
-      if (!valid[f * nm + c / 3]) continue;
-      const double x = decoded[c * n_frames + f];
-      s += x;
-      q += x * x;
-    }
-    out[2 * c] = s;
-    out[2 * c + 1] = q;
+    double s = 0;
+    for (std::size_t f = 0; f < n_frames; ++f)
+      if (valid[f * nm + c / 3]) s += sum_weight(f) * decoded[c * n_frames + f];
+    out[c] = s;
   }
   return out;
 }
 
-bool sums_agree(double stored_sum, double stored_sq, double sum, double sq, std::uint64_t n) {
-  for (double v : {stored_sum, stored_sq, sum, sq})
+bool sums_agree(double stored_sum, double sum, double weighted_abs) {
+  for (double v : {stored_sum, sum, weighted_abs})
     if (!std::isfinite(v)) return false;
-  const double big_sq = std::max(std::fabs(stored_sq), std::fabs(sq));
-  // sum |x| <= sqrt(n * sum x^2) (Cauchy-Schwarz) bounds what rounding can move the sum by.
-  const double tol_sum = kSumTolerance * std::sqrt(static_cast<double>(n) * big_sq);
-  const double tol_sq = kSumTolerance * big_sq;
-  return std::fabs(stored_sum - sum) <= tol_sum && std::fabs(stored_sq - sq) <= tol_sq;
+  return std::fabs(stored_sum - sum) <= kSumTolerance * weighted_abs;
 }
 
 }  // namespace mocarc::fixity

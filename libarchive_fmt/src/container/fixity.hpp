@@ -42,11 +42,15 @@ Status write_digests(hid_t file, std::uint64_t file_bytes);
 // Checks every object's stored digest; one IntegrityCheck per object (and one for the walk if it fails).
 std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes);
 
-// Per-channel (sum, sum of squares) of the decoded values over present samples, frame order, float64.
+// The weight of stored frame f in the decoded-content sums (spec §8.2): 1 + ((f * 40503) mod 65536) / 65536,
+// in [1, 2), exact in float64.
+double sum_weight(std::uint64_t f);
+// Per-channel weighted sum of the decoded values, sum over present samples in frame order of w(f) * x, float64.
 // decoded[c * n_frames + f]; valid[f * n_markers + m].
 std::vector<double> decoded_sums(const std::vector<double>& decoded, std::size_t n_frames, std::size_t n_channels,
                                  const std::vector<std::uint8_t>& valid);
-// Whether two sums agree within the tolerance of spec §8.2, given the number of present samples n.
-bool sums_agree(double stored_sum, double stored_sq, double sum, double sq, std::uint64_t n);
+// Whether a recomputed weighted sum agrees with the stored one (spec §8.2): |sum - stored| <= 1e-9 * weighted_abs,
+// weighted_abs being the verifier's sum of w(f) * |x| over the same samples; any non-finite value fails.
+bool sums_agree(double stored_sum, double sum, double weighted_abs);
 
 }  // namespace mocarc::fixity

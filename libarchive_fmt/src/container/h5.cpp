@@ -72,7 +72,15 @@ Handle fixed_utf8_type(std::size_t bytes) {
 
 Handle object_create_plist(hid_t cls) {
   Handle p(H5Pcreate(cls));
-  if (cls == H5P_DATASET_CREATE) H5Pset_fill_time(p.get(), H5D_FILL_TIME_NEVER);  // every byte is written anyway
+  if (cls == H5P_DATASET_CREATE) {
+    H5Pset_fill_time(p.get(), H5D_FILL_TIME_NEVER);  // every byte is written anyway
+#if H5_VERSION_GE(1, 10, 5)
+    // A minimal object header: HDF5 otherwise reserves 256 bytes per dataset for attributes that may come;
+    // the few attributes mocarc adds go to a small continuation block (spec §3.1). Only the writer's
+    // allocation changes, not the object formats: every HDF5 1.8 library reads the result.
+    H5Pset_dset_no_attrs_hint(p.get(), true);
+#endif
+  }
   // No access/modification times: identical inputs give identical files (apart from /created), and
   // each object header is 32 bytes smaller.
   H5Pset_obj_track_times(p.get(), false);
@@ -117,6 +125,22 @@ Status write_string_dataset(hid_t parent, const char* name, const std::vector<st
   return {};
 }
 
+namespace {
+hsize_t rows_per_chunk(const std::vector<hsize_t>& dims, std::size_t elem_bytes) {
+  hsize_t row_elems = 1;
+  for (std::size_t i = 1; i < dims.size(); ++i) row_elems *= dims[i];
+  return std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (1u << 16) / std::max<hsize_t>(1, row_elems * elem_bytes)));
+}
+}  // namespace
+
+hsize_t numeric_chunks(const std::vector<hsize_t>& dims, std::size_t elem_bytes) {
+  hsize_t n = 1;
+  for (hsize_t x : dims) n *= x;
+  if (dims.empty() || n == 0 || n * elem_bytes <= 4096) return 0;
+  const hsize_t r = rows_per_chunk(dims, elem_bytes);
+  return (dims[0] + r - 1) / r;
+}
+
 Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const std::vector<hsize_t>& dims,
                              const void* data, std::size_t elem_bytes) {
   hsize_t n = 1;
@@ -125,14 +149,9 @@ Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const s
   Handle dcpl = object_create_plist(H5P_DATASET_CREATE);
   // spec §3.4: payload-sized data is chunked with Fletcher32 (HDF5 verifies it on every read); small tables
   // are compact (stored in the object header, no extra allocation) and covered by the content digest.
-  const std::size_t bytes = static_cast<std::size_t>(n) * elem_bytes;
-  if (bytes > 4096 && n > 0) {
+  if (numeric_chunks(dims, elem_bytes) > 0) {
     std::vector<hsize_t> chunk = dims;
-    hsize_t row_elems = 1;
-    for (std::size_t i = 1; i < dims.size(); ++i) row_elems *= dims[i];
-    const hsize_t rows_per_chunk =
-        std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (1u << 16) / std::max<hsize_t>(1, row_elems * elem_bytes)));
-    chunk[0] = rows_per_chunk;
+    chunk[0] = rows_per_chunk(dims, elem_bytes);
     H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data());
     H5Pset_fletcher32(dcpl.get());
   } else if (n > 0) {

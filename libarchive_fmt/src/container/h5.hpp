@@ -56,6 +56,8 @@ Result<Handle> create_group(hid_t parent, const char* name);
 // 1-D vector of UTF-8 strings (variable length).
 Status write_string_dataset(hid_t parent, const char* name, const std::vector<std::string>& values,
                             hsize_t cols = 1);
+// How many chunks write_numeric_dataset() gives a dataset of this shape (0: compact, not chunked).
+hsize_t numeric_chunks(const std::vector<hsize_t>& dims, std::size_t elem_bytes);
 // Numeric dataset with shape dims; `type` a native type. Small ones compact, big ones chunked+fletcher32.
 Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const std::vector<hsize_t>& dims,
                              const void* data, std::size_t elem_bytes);

@@ -1,5 +1,7 @@
 #include "container/layout.hpp"
 
+#include <cmath>
+
 namespace mocarc::layout {
 
 std::vector<std::uint32_t> gap_intervals(const Recording& rec) {
@@ -31,6 +33,13 @@ bool apply_gap_intervals(const std::vector<std::uint32_t>& rows, std::size_t n_f
     for (std::uint64_t f = start; f < start + len; ++f) valid[f * n_markers + m] = 0;
   }
   return true;
+}
+
+double round_up_float32(double x) {
+  if (!std::isfinite(x)) return x;
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) < x) f = std::nextafter(f, INFINITY);
+  return static_cast<double>(f);
 }
 
 const char* target_kind_name(TargetKind kind) {

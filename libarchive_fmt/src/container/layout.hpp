@@ -16,6 +16,10 @@ std::vector<std::uint32_t> gap_intervals(const Recording& rec);
 bool apply_gap_intervals(const std::vector<std::uint32_t>& rows, std::size_t n_frames, std::size_t n_markers,
                          std::vector<std::uint8_t>& valid);
 
+// x rounded toward +infinity to the nearest float32 value (returned as a double): the stored error tables
+// are float32 and never below the measured errors (spec §3.6). Non-finite values are kept.
+double round_up_float32(double x);
+
 const char* target_kind_name(TargetKind kind);  // "max_abs_error_mm" or "max_error_rate"
 bool parse_target_kind(const std::string& name, TargetKind* kind);
 
