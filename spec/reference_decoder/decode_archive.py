@@ -83,18 +83,23 @@ def fixity_digest(f, path):
             if isinstance(t, (h5py.h5t.TypeIntegerID, h5py.h5t.TypeFloatID)):
                 data = np.asarray(data).astype(np.asarray(data).dtype.newbyteorder("<"))
             h.update(np.ascontiguousarray(data).tobytes())
-    return h.hexdigest()
+    return h.digest()
 
 
 def check_fixity(f):
-    bad = []
+    """spec §8.1: the root attribute fixity_sha256 holds one 32-byte digest per object, objects sorted by path."""
     paths = ["/"]
     f.visit(lambda n: paths.append("/" + n))
-    for p in paths:
-        stored = f[p].attrs.get("fixity_sha256")
-        if stored is None or text(stored) != fixity_digest(f, p):
-            bad.append(p)
-    return bad
+    paths.sort(key=lambda p: p.encode())
+    table = f.attrs.get("fixity_sha256")
+    if table is None:
+        return ["/ (fixity_sha256 is missing)"]
+    table = np.asarray(table)
+    if table.dtype.kind not in "ui" or table.dtype.itemsize != 1 or table.ndim != 2 or table.shape[1] != 32:
+        return ["/ (fixity_sha256 is not a table of 32-byte digests)"]
+    if table.shape[0] != len(paths):
+        return ["/ (the archive holds %d objects, the digests cover %d)" % (len(paths), table.shape[0])]
+    return [p for i, p in enumerate(paths) if table[i].astype(np.uint8).tobytes() != fixity_digest(f, p)]
 
 
 def main(argv):

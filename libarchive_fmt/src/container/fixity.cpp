@@ -9,6 +9,7 @@
 #include <cstring>
 #include <memory>
 #include <set>
+#include <string>
 
 #include "container/h5.hpp"
 
@@ -33,16 +34,12 @@ class Hasher {
     u64(s.size());
     bytes(s.data(), s.size());
   }
-  std::string hex() {
+  Digest digest() {
     unsigned char md[EVP_MAX_MD_SIZE];
     unsigned int n = 0;
     EVP_DigestFinal_ex(ctx_.get(), md, &n);
-    static const char* digits = "0123456789abcdef";
-    std::string out;
-    for (unsigned i = 0; i < n; ++i) {
-      out.push_back(digits[md[i] >> 4]);
-      out.push_back(digits[md[i] & 15]);
-    }
+    Digest out{};
+    std::memcpy(out.data(), md, std::min<std::size_t>(n, out.size()));
     return out;
   }
 
@@ -280,15 +277,15 @@ Result<std::vector<ObjectEntry>> walk(hid_t file) {
         return damaged(child, "is neither a group nor a dataset");
       }
     }
-    // Depth-first, ascending: emit this group's children in order, descend groups in order.
-    std::reverse(here.begin(), here.end());
     out.insert(out.end(), here.begin(), here.end());
     for (auto& gr : groups) stack.push_back(gr);
   }
+  // spec §8.1: the digest table's order, paths sorted bytewise ("/" first).
+  std::sort(out.begin(), out.end(), [](const ObjectEntry& a, const ObjectEntry& b) { return a.path < b.path; });
   return out;
 }
 
-Result<std::string> object_digest(hid_t file, const ObjectEntry& obj, std::uint64_t file_bytes) {
+Result<Digest> object_digest(hid_t file, const ObjectEntry& obj, std::uint64_t file_bytes) {
   h5::Handle o(H5Oopen(file, obj.path.c_str(), H5P_DEFAULT));
   if (!o.valid()) return damaged(obj.path, "cannot be opened");
   Hasher h;
@@ -318,20 +315,48 @@ Result<std::string> object_digest(hid_t file, const ObjectEntry& obj, std::uint6
   } else {
     MOCARC_TRY(hash_dataset_data(o.get(), obj.path, file_bytes, h));
   }
-  return h.hex();
+  return h.digest();
 }
 
 Status write_digests(hid_t file, std::uint64_t file_bytes) {
   auto objects = walk(file);
   if (!objects) return output_error(objects.error().message);
+  std::vector<std::uint8_t> table;
   for (const auto& obj : *objects) {
     auto digest = object_digest(file, obj, file_bytes);
     if (!digest) return output_error(digest.error().message);
-    h5::Handle o(H5Oopen(file, obj.path.c_str(), H5P_DEFAULT));
-    MOCARC_TRY(h5::write_string_attr(o.get(), kAttr, *digest));
+    table.insert(table.end(), digest->begin(), digest->end());
   }
+  if (objects->size() > kMaxTableRows) return output_error("too many objects for the fixity table");
+  h5::Handle root(H5Gopen2(file, "/", H5P_DEFAULT));
+  if (H5Aexists(root.get(), kAttr) > 0) H5Adelete(root.get(), kAttr);
+  const hsize_t dims[2] = {objects->size(), kDigestBytes};
+  h5::Handle space(H5Screate_simple(2, dims, nullptr));
+  h5::Handle a(H5Acreate2(root.get(), kAttr, H5T_STD_U8LE, space.get(), H5P_DEFAULT, H5P_DEFAULT));
+  if (!a.valid() || H5Awrite(a.get(), H5T_NATIVE_UINT8, table.data()) < 0)
+    return output_error(std::string("cannot write the fixity digests: ") + h5::error_stack_text());
   return {};
 }
+
+namespace {
+// The stored table of spec §8.1: rows of 32 bytes, or an error saying why it cannot be used.
+Result<std::vector<Digest>> read_table(hid_t file) {
+  h5::Handle root(H5Gopen2(file, "/", H5P_DEFAULT));
+  if (!root.valid() || H5Aexists(root.get(), kAttr) <= 0) return damaged("/", std::string(kAttr) + " is missing");
+  h5::Handle a(H5Aopen(root.get(), kAttr, H5P_DEFAULT));
+  h5::Handle ft(H5Aget_type(a.get()));
+  h5::Handle sp(H5Aget_space(a.get()));
+  hsize_t dims[2] = {0, 0};
+  if (!a.valid() || H5Tget_class(ft.get()) != H5T_INTEGER || H5Tget_size(ft.get()) != 1 ||
+      H5Sget_simple_extent_ndims(sp.get()) != 2 || H5Sget_simple_extent_dims(sp.get(), dims, nullptr) != 2 ||
+      dims[1] != kDigestBytes || dims[0] > kMaxTableRows)
+    return damaged("/", std::string(kAttr) + " is not a table of " + std::to_string(kDigestBytes) + "-byte digests");
+  std::vector<Digest> rows(static_cast<std::size_t>(dims[0]));
+  if (!rows.empty() && H5Aread(a.get(), H5T_NATIVE_UINT8, rows.data()) < 0)
+    return damaged("/", std::string(kAttr) + " cannot be read");
+  return rows;
+}
+}  // namespace
 
 std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes) {
   std::vector<IntegrityCheck> out;
@@ -340,22 +365,30 @@ std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes) 
     out.push_back({"/", "structure", false, objects.error().message});
     return out;
   }
-  for (const auto& obj : *objects) {
+  auto table = read_table(file);
+  if (!table) {
+    out.push_back({"/", kAttr, false, table.error().message});
+    return out;
+  }
+  // Rows and objects correspond by position only when no object was added or removed; if one was, its
+  // parent group's digest (which covers the link names) fails, and the count is reported at "/".
+  const bool same_count = table->size() == objects->size();
+  for (std::size_t i = 0; i < objects->size(); ++i) {
+    const ObjectEntry& obj = (*objects)[i];
+    if (!same_count && i > 0) break;
     IntegrityCheck c{obj.path, kAttr, true, ""};
     auto digest = object_digest(file, obj, file_bytes);
     if (!digest) {
       c.ok = false;
       c.message = digest.error().message;
-    } else {
-      h5::Handle o(H5Oopen(file, obj.path.c_str(), H5P_DEFAULT));
-      auto stored = h5::read_string_attr(o.get(), kAttr);
-      if (!stored) {
-        c.ok = false;
-        c.message = obj.path + ": " + kAttr + " is missing or unreadable";
-      } else if (*stored != *digest) {
-        c.ok = false;
-        c.message = obj.path + ": digest mismatch";
-      }
+    } else if (!same_count) {
+      c.ok = false;
+      c.message = "/: digest mismatch: the archive holds " + std::to_string(objects->size()) +
+                  " groups and datasets, its digests cover " + std::to_string(table->size()) +
+                  " (an object was added or removed)";
+    } else if ((*table)[i] != *digest) {
+      c.ok = false;
+      c.message = obj.path + ": digest mismatch";
     }
     out.push_back(std::move(c));
   }

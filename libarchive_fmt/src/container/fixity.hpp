@@ -5,6 +5,7 @@
 
 #include <hdf5.h>
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -14,7 +15,11 @@
 
 namespace mocarc::fixity {
 
+// The root attribute holding the digest of every object (spec §8.1): uint8 [objects, 32].
 inline constexpr const char* kAttr = "fixity_sha256";
+inline constexpr std::size_t kDigestBytes = 32;
+inline constexpr std::size_t kMaxTableRows = 1024;  // 32 KiB: an attribute stays below HDF5's 64 KiB message limit
+using Digest = std::array<std::uint8_t, kDigestBytes>;
 inline constexpr const char* kDecodedSums = "/codec/decoded_sums";
 // Relative tolerance of the decoded-content sums (spec §8.2).
 inline constexpr double kSumTolerance = 1e-9;
@@ -28,18 +33,20 @@ struct ObjectEntry {
   bool is_group = false;
 };
 
-// All groups and datasets reachable from "/" through hard links, in depth-first order of sorted link names.
+// All groups and datasets reachable from "/" through hard links, sorted by path (bytewise; "/" first).
 // A soft or external link, a named datatype, a cycle or a too-deep tree is an error naming the path.
 Result<std::vector<ObjectEntry>> walk(hid_t file);
 
-// SHA-256 (lowercase hex) of the canonical serialisation of one object (spec §8.1). `file_bytes` bounds
+// SHA-256 of the canonical serialisation of one object (spec §8.1). `file_bytes` bounds
 // the data a dataset may claim (a lying dataspace cannot make the reader allocate or loop without end).
-Result<std::string> object_digest(hid_t file, const ObjectEntry& obj, std::uint64_t file_bytes);
+Result<Digest> object_digest(hid_t file, const ObjectEntry& obj, std::uint64_t file_bytes);
 
-// The last pass of the writer: walks the finished file and writes fixity_sha256 on every object.
+// The last pass of the writer: walks the finished file and writes the table of every object's digest, in walk
+// order, as the root attribute fixity_sha256.
 Status write_digests(hid_t file, std::uint64_t file_bytes);
 
-// Checks every object's stored digest; one IntegrityCheck per object (and one for the walk if it fails).
+// Checks every object's digest against the table; one IntegrityCheck per object (one for "/" when the walk,
+// the table or the object count fails).
 std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes);
 
 // The weight of stored frame f in the decoded-content sums (spec §8.2): 1 + ((f * 40503) mod 65536) / 65536,
