@@ -124,14 +124,15 @@ def main(argv):
     rate = float(rec.attrs["rate_hz"])
     names = [text(n) for n in rec["marker_names"][()]]
     present = np.ones((nf, nm), dtype=bool)
-    for m, f0, n in rec["gaps"][()].reshape(-1, 3):
+    gaps = rec["gaps"][()] if "gaps" in rec else np.zeros((0, 3), dtype=np.uint32)  # absent: nothing missing
+    for m, f0, n in gaps.reshape(-1, 3):
         present[f0:f0 + n, m] = False
     codec = f["codec"]
     scheme = text(codec.attrs["scheme"])
     L = int(codec.attrs["block_frames"])
     K = int(codec.attrs["n_blocks"])
     C = int(codec.attrs["n_channels"])
-    params = {k: (text(v) if isinstance(v, (bytes, np.bytes_, str)) else v.item()) for k, v in codec["params"].attrs.items()
+    params = {k: (text(v) if isinstance(v, (bytes, np.bytes_, str)) else v.item()) for k, v in codec["payload"].attrs.items()
               if k != "fixity_sha256"}
     index = codec["segment_index"][()]
     payload = codec["payload"][()].tobytes()
@@ -158,19 +159,21 @@ def main(argv):
         for p in bad:
             print("%s: %s: digest mismatch" % (path, p), file=sys.stderr)
         sums = codec["decoded_sums"][()]
-        # spec §8.2: weight 1 + ((f * 40503) mod 65536) / 65536 of stored frame f
-        w = 1.0 + ((np.arange(nf, dtype=np.uint64) * 40503) % 65536).astype(np.float64) / 65536.0
-        if sums.shape != (C,):
+        # spec §8.2: per marker, weight 1 + ((k * 40503) mod 65536) / 65536 of sample k = 3 f + axis
+        k = np.arange(3 * nf, dtype=np.uint64).reshape(nf, 3)
+        w = 1.0 + ((k * 40503) % 65536).astype(np.float64) / 65536.0
+        if sums.shape != (nm,):
             print("%s: /codec/decoded_sums has the wrong shape" % path, file=sys.stderr)
             bad.append("decoded_sums")
-            sums = np.full(C, np.nan)
-        for c in range(C):
-            keep = present[:, c // 3]
-            v, wv = x[c][keep], w[keep]
+            sums = np.full(nm, np.nan)
+        for m in range(nm):
+            keep = present[:, m]
+            v = x[3 * m:3 * m + 3, :].T[keep]  # [present frames, 3], frame order
+            wv = w[keep]
             s, a = float(np.sum(wv * v)), float(np.sum(wv * np.abs(v)))
-            if not (math.isfinite(s) and math.isfinite(sums[c]) and abs(s - sums[c]) <= 1e-9 * a):
-                print("%s: marker %s: decoded content differs" % (path, names[c // 3]), file=sys.stderr)
-                bad.append(c)
+            if not (math.isfinite(s) and math.isfinite(sums[m]) and abs(s - sums[m]) <= 1e-9 * a):
+                print("%s: marker %s: decoded content differs" % (path, names[m]), file=sys.stderr)
+                bad.append(m)
         status = 1 if bad else 0
     first = int(rec.attrs["first_frame"])
     with open(out, "w") as fh:

@@ -24,7 +24,6 @@ inline constexpr const char* kEvents = "/recording/events";
 inline constexpr const char* kWarnings = "/recording/warnings";
 inline constexpr const char* kAttachmentsGroup = "/attachments";
 inline constexpr const char* kCodecGroup = "/codec";
-inline constexpr const char* kCodecParamsGroup = "/codec/params";
 inline constexpr const char* kSegmentIndex = "/codec/segment_index";
 inline constexpr const char* kPayload = "/codec/payload";
 inline constexpr const char* kMaxAbsError = "/codec/max_abs_error_mm";

@@ -234,10 +234,14 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     if (names->size() != n_markers) return impl->fail("/recording/marker_names has " + std::to_string(names->size()) +
                                                       " names but n_markers is " + std::to_string(n_markers));
     S.marker_names = std::move(*names);
-    auto gaps = need(h5::read_numeric_dataset<std::uint32_t>(r, "gaps", H5T_NATIVE_UINT32, 3 * (S.n_frames * n_markers + 1)),
-                     "/recording/gaps");
+    // No gaps dataset: nothing is missing (spec §3.3).
+    const bool has_gaps = H5Lexists(r, "gaps", H5P_DEFAULT) > 0;
+    auto gaps = has_gaps ? need(h5::read_numeric_dataset<std::uint32_t>(r, "gaps", H5T_NATIVE_UINT32,
+                                                                         3 * (S.n_frames * n_markers + 1)),
+                                "/recording/gaps")
+                         : Result<std::vector<std::uint32_t>>(std::vector<std::uint32_t>{});
     if (!gaps) return gaps.error();
-    {
+    if (has_gaps) {
       h5::Handle gd(H5Dopen2(r, "gaps", H5P_DEFAULT));
       auto gdims = h5::dataset_dims(gd.get());
       if (!gdims || gdims->size() != 2 || (*gdims)[1] != 3) return impl->fail("/recording/gaps does not have the shape [G, 3]");
@@ -319,9 +323,10 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     S.target.value = *tv;
     auto ck = h5::read_int_attr(c.get(), "coefficients_kept");
     S.coefficients_kept = ck ? static_cast<std::uint64_t>(*ck) : 0;
-    if (!h5::exists(f, format::kCodecParamsGroup)) return impl->fail("the /codec/params group is missing");
-    h5::Handle p(H5Gopen2(f, format::kCodecParamsGroup, H5P_DEFAULT));
-    auto attrs = need(h5::read_all_attrs(p.get(), fixity::kAttr), "/codec/params");
+    if (!h5::exists(f, format::kPayload)) return impl->fail("/codec/payload is missing");
+    h5::Handle p(H5Dopen2(f, format::kPayload, H5P_DEFAULT));
+    if (!p.valid()) return impl->fail("/codec/payload is not a dataset");
+    auto attrs = need(h5::read_all_attrs(p.get(), fixity::kAttr), "/codec/payload (scheme parameters)");
     if (!attrs) return attrs.error();
     for (auto& [k, a] : *attrs) {
       if (a.kind == h5::AttrValue::Kind::string) L.params.emplace_back(k, a.s);
@@ -432,9 +437,9 @@ std::vector<IntegrityCheck> ArchiveReader::check_decoded(const Recording& decode
   const Impl& I = *impl_;
   const ArchiveSummary& S = I.summary;
   std::vector<IntegrityCheck> out;
-  const std::size_t nm = S.marker_names.size(), nc = 3 * nm;
-  auto sums = h5::read_numeric_dataset<double>(I.file.get(), fixity::kDecodedSums, H5T_NATIVE_DOUBLE, nc);
-  if (!sums || sums->size() != nc) {
+  const std::size_t nm = S.marker_names.size();
+  auto sums = h5::read_numeric_dataset<double>(I.file.get(), fixity::kDecodedSums, H5T_NATIVE_DOUBLE, nm);
+  if (!sums || sums->size() != nm) {
     out.push_back({fixity::kDecodedSums, "decoded_sums", false,
                    I.path + ": " + fixity::kDecodedSums + (sums ? " has the wrong shape" : " is missing or unreadable")});
     return out;
@@ -443,26 +448,22 @@ std::vector<IntegrityCheck> ArchiveReader::check_decoded(const Recording& decode
     out.push_back({fixity::kDecodedSums, "decoded_sums", false, I.path + ": the decoded recording is not whole"});
     return out;
   }
-  static const char* axes[3] = {"X", "Y", "Z"};
   bool all_ok = true;
   for (std::size_t m = 0; m < nm; ++m) {
-    std::string bad;
-    for (int a = 0; a < 3; ++a) {
-      double s = 0, w_abs = 0;
-      for (std::size_t f = 0; f < S.n_frames; ++f) {
-        if (!I.valid[f * nm + m]) continue;
-        const double x = decoded.at(f, m, a), w = fixity::sum_weight(f);
+    double s = 0, w_abs = 0;
+    for (std::size_t f = 0; f < S.n_frames; ++f) {
+      if (!I.valid[f * nm + m]) continue;
+      for (int a = 0; a < 3; ++a) {
+        const double x = decoded.at(f, m, a), w = fixity::sum_weight(3 * static_cast<std::uint64_t>(f) + a);
         s += w * x;
         w_abs += w * std::fabs(x);
       }
-      const std::size_t c = 3 * m + static_cast<std::size_t>(a);
-      if (!fixity::sums_agree((*sums)[c], s, w_abs)) bad += std::string(bad.empty() ? "" : ",") + axes[a];
     }
-    if (!bad.empty()) {
+    if (!fixity::sums_agree((*sums)[m], s, w_abs)) {
       all_ok = false;
       out.push_back({"marker " + S.marker_names[m], "decoded_sums", false,
-                     I.path + ": marker " + std::to_string(m) + " (" + S.marker_names[m] + "): decoded content (" + bad +
-                         ") differs from the sums stored at pack time"});
+                     I.path + ": marker " + std::to_string(m) + " (" + S.marker_names[m] +
+                         "): decoded content differs from the sums stored at pack time"});
     }
   }
   if (all_ok) out.push_back({fixity::kDecodedSums, "decoded_sums", true, ""});

@@ -36,12 +36,15 @@ std::string now_utc_iso8601() {
   return buf;
 }
 
-h5::Handle group_creation_plist(unsigned n_links) {
-  // Track attribute creation order so metadata comes back in the order the user gave it.
+// Whether a group's attribute order is kept: only where the order means something (metadata and source
+// properties, spec §3.3, §3.5); tracking costs 2 bytes per attribute and a header message.
+enum class Order { kept, free };
+
+h5::Handle group_creation_plist(unsigned n_links, Order order) {
   // Tracked but not indexed, and compact up to 256 attributes: they stay in the object header instead of
   // a dense-storage B-tree and heap (about 4 KiB saved per group).
   h5::Handle p = h5::object_create_plist(H5P_GROUP_CREATE);
-  H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED);
+  if (order == Order::kept) H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED);
   H5Pset_attr_phase_change(p.get(), 256, 200);
   // The object header is sized for the links the group will hold (HDF5's default guesses 4 links), so an
   // empty group does not carry unused header space (spec §3.1).
@@ -49,8 +52,8 @@ h5::Handle group_creation_plist(unsigned n_links) {
   return p;
 }
 
-Result<h5::Handle> make_group(hid_t file, const char* path, unsigned n_links) {
-  h5::Handle gcpl = group_creation_plist(n_links);
+Result<h5::Handle> make_group(hid_t file, const char* path, unsigned n_links, Order order) {
+  h5::Handle gcpl = group_creation_plist(n_links, order);
   h5::Handle g(H5Gcreate2(file, path, H5P_DEFAULT, gcpl.get(), H5P_DEFAULT));
   if (!g.valid()) return output_error(std::string("cannot create group ") + path + ": " + h5::error_stack_text());
   return g;
@@ -58,6 +61,7 @@ Result<h5::Handle> make_group(hid_t file, const char* path, unsigned n_links) {
 
 Status write_params(hid_t group, const Params& params) {
   for (const auto& [key, value] : params) {
+    if (key.empty() || key == "fixity_sha256") return output_error("scheme parameter '" + key + "' cannot be stored");
     Status st;
     if (const auto* i = std::get_if<std::int64_t>(&value)) st = h5::write_int_attr(group, key.c_str(), *i);
     else if (const auto* d = std::get_if<double>(&value)) st = h5::write_double_attr(group, key.c_str(), *d);
@@ -141,7 +145,7 @@ Result<std::vector<StoredAttachment>> compress_attachments(const std::vector<Att
 
 Status write_attachments(hid_t file, const std::vector<StoredAttachment>& attachments) {
   if (attachments.empty()) return {};
-  auto g = make_group(file, format::kAttachmentsGroup, static_cast<unsigned>(attachments.size()));
+  auto g = make_group(file, format::kAttachmentsGroup, static_cast<unsigned>(attachments.size()), Order::free);
   if (!g) return g.error();
   for (std::size_t idx = 0; idx < attachments.size(); ++idx) {
     const Attachment& a = *attachments[idx].source;
@@ -180,7 +184,7 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
   }
   // Descriptive metadata, in the order given; no group when there is none (spec §3.5).
   if (!info.metadata.empty()) {
-    auto g = make_group(file, format::kMetadataGroup, 0);
+    auto g = make_group(file, format::kMetadataGroup, 0, Order::kept);
     if (!g) return g.error();
     for (const auto& [k, v] : info.metadata) {
       if (k.empty() || k.find('/') != std::string::npos) return usage_error("metadata key '" + k + "' is not allowed");
@@ -190,7 +194,9 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
   // The recording: everything but the coordinates, exactly.
   {
     auto g = make_group(file, format::kRecordingGroup,
-                        2 + !rec.properties.empty() + !rec.events.empty() + !rec.warnings.empty());
+                        1 + !layout::gap_intervals(rec).empty() + !rec.properties.empty() +
+                            !rec.events.empty() + !rec.warnings.empty(),
+                        Order::free);
     if (!g) return g.error();
     const hid_t r = g->get();
     MOCARC_TRY(h5::write_double_attr(r, "rate_hz", rec.rate_hz));
@@ -203,11 +209,13 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_string_attr(r, "source_sha256", rec.source.sha256));
     MOCARC_TRY(h5::write_uint_attr(r, "source_size_bytes", rec.source.size_bytes));
     MOCARC_TRY(h5::write_string_dataset(r, "marker_names", rec.marker_names));
+    // No gaps dataset when nothing is missing (spec §3.3).
     const std::vector<std::uint32_t> gaps = layout::gap_intervals(rec);
-    MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
+    if (!gaps.empty())
+      MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
     if (!rec.properties.empty()) {
       // One text attribute per property, in order: each only as long as its value (spec §3.3).
-      auto pg = make_group(file, format::kProperties, 0);
+      auto pg = make_group(file, format::kProperties, 0, Order::kept);
       if (!pg) return pg.error();
       for (const auto& [k, v] : rec.properties) {
         if (k.empty() || H5Aexists(pg->get(), k.c_str()) > 0)
@@ -221,7 +229,7 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
   MOCARC_TRY(write_attachments(file, attachments));
   // The coded coordinates.
   {
-    auto g = make_group(file, format::kCodecGroup, 6);
+    auto g = make_group(file, format::kCodecGroup, 5, Order::free);
     if (!g) return g.error();
     const hid_t c = g->get();
     MOCARC_TRY(h5::write_string_attr(c, "scheme", L.scheme));
@@ -232,9 +240,6 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_string_attr(c, "target_kind", layout::target_kind_name(info.target.kind)));
     MOCARC_TRY(h5::write_double_attr(c, "target_value", info.target.value));
     MOCARC_TRY(h5::write_uint_attr(c, "coefficients_kept", enc.coefficients_kept));
-    auto p = make_group(file, format::kCodecParamsGroup, 0);
-    if (!p) return p.error();
-    MOCARC_TRY(write_params(p->get(), L.params));
     std::vector<std::uint64_t> index(enc.segments.size() + 1, 0);
     std::uint64_t total = 0;
     for (std::size_t i = 0; i < enc.segments.size(); ++i) {
@@ -256,6 +261,11 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
       MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT64, {index.size()}, index.data(), 8));
     }
     MOCARC_TRY(write_payload(c, payload));
+    {
+      // The scheme's parameters are attributes of the payload they decode (spec §3.6).
+      h5::Handle pd(H5Dopen2(c, "payload", H5P_DEFAULT));
+      MOCARC_TRY(write_params(pd.get(), L.params));
+    }
     // float32, rounded up: seven significant digits of a measured error, never below it (spec §3.6).
     std::vector<float> err_mm(enc.max_abs_error.size()), err_rate(enc.error_rate.size());
     for (std::size_t i = 0; i < err_mm.size(); ++i)
@@ -270,7 +280,7 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     auto decoded = decode_all(*scheme, enc);
     if (!decoded) return output_error("the encoded set cannot be decoded: " + decoded.error().message);
     const std::vector<double> sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
-    MOCARC_TRY(h5::write_numeric_dataset(c, "decoded_sums", H5T_NATIVE_DOUBLE, {L.n_channels}, sums.data(), 8));
+    MOCARC_TRY(h5::write_numeric_dataset(c, "decoded_sums", H5T_NATIVE_DOUBLE, {rec.n_markers()}, sums.data(), 8));
   }
   return {};
 }

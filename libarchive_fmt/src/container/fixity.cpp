@@ -395,17 +395,19 @@ std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes) 
   return out;
 }
 
-double sum_weight(std::uint64_t f) { return 1.0 + static_cast<double>((f * 40503u) % 65536u) / 65536.0; }
+double sum_weight(std::uint64_t k) { return 1.0 + static_cast<double>((k * 40503u) % 65536u) / 65536.0; }
 
 std::vector<double> decoded_sums(const std::vector<double>& decoded, std::size_t n_frames, std::size_t n_channels,
                                  const std::vector<std::uint8_t>& valid) {
   const std::size_t nm = n_channels / 3;
-  std::vector<double> out(n_channels, 0.0);
-  for (std::size_t c = 0; c < n_channels; ++c) {
+  std::vector<double> out(nm, 0.0);
+  for (std::size_t m = 0; m < nm; ++m) {
     double s = 0;
-    for (std::size_t f = 0; f < n_frames; ++f)
-      if (valid[f * nm + c / 3]) s += sum_weight(f) * decoded[c * n_frames + f];
-    out[c] = s;
+    for (std::size_t f = 0; f < n_frames; ++f) {
+      if (!valid[f * nm + m]) continue;
+      for (std::size_t a = 0; a < 3; ++a) s += sum_weight(3 * static_cast<std::uint64_t>(f) + a) * decoded[(3 * m + a) * n_frames + f];
+    }
+    out[m] = s;
   }
   return out;
 }

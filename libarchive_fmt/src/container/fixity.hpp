@@ -49,10 +49,10 @@ Status write_digests(hid_t file, std::uint64_t file_bytes);
 // the table or the object count fails).
 std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes);
 
-// The weight of stored frame f in the decoded-content sums (spec §8.2): 1 + ((f * 40503) mod 65536) / 65536,
-// in [1, 2), exact in float64.
-double sum_weight(std::uint64_t f);
-// Per-channel weighted sum of the decoded values, sum over present samples in frame order of w(f) * x, float64.
+// The weight of sample k = 3 f + axis (f the stored frame index) in the decoded-content sums (spec §8.2):
+// 1 + ((k * 40503) mod 65536) / 65536, in [1, 2), exact in float64.
+double sum_weight(std::uint64_t k);
+// Per-marker weighted sum of the decoded values: over present frames f in order, axes 0..2, w(3 f + a) * x, float64.
 // decoded[c * n_frames + f]; valid[f * n_markers + m].
 std::vector<double> decoded_sums(const std::vector<double>& decoded, std::size_t n_frames, std::size_t n_channels,
                                  const std::vector<std::uint8_t>& valid);
