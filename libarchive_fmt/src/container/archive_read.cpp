@@ -28,7 +28,12 @@ struct ArchiveReader::Impl {
 
   Error fail(const std::string& what) const { return input_error(path + ": " + what); }
   Result<std::vector<std::uint8_t>> read_segment(std::size_t channel, std::size_t block) const;
-  Result<Attachment> read_attachment(const std::string& name) const;
+  // The attachments table (spec §3.4), read by open().
+  std::vector<std::string> attachment_descriptions;
+  std::vector<std::uint64_t> attachment_sizes;
+  std::vector<std::string> attachment_sha256;  // lowercase hex
+  // Decompresses the attachments frame; one entry per attachment, each checked against its SHA-256.
+  std::vector<Result<Attachment>> read_attachments() const;
   Result<Recording> decode(const DecodeSelection& selection, bool with_attachments) const;
 };
 
@@ -109,40 +114,51 @@ Result<std::vector<std::uint8_t>> ArchiveReader::Impl::read_segment(std::size_t 
   return bytes;
 }
 
-Result<Attachment> ArchiveReader::Impl::read_attachment(const std::string& name) const {
-  h5::Handle g(H5Gopen2(file.get(), format::kAttachmentsGroup, H5P_DEFAULT));
-  if (!g.valid()) return verification_error(path + ": /attachments cannot be opened");
-  auto z = h5::read_numeric_dataset<std::uint8_t>(g.get(), name.c_str(), H5T_NATIVE_UINT8, summary.file_bytes);
-  if (!z) return verification_error(path + ": attachment " + name + ": " + z.error().message);
-  h5::Handle d(H5Dopen2(g.get(), name.c_str(), H5P_DEFAULT));
-  auto raw_size = h5::read_int_attr(d.get(), "raw_size");
-  auto raw_sha = h5::read_string_attr(d.get(), "raw_sha256");
-  auto desc = h5::read_string_attr(d.get(), "description");
-  if (!raw_size || !raw_sha || *raw_size < 0)
-    return verification_error(path + ": attachment " + name + " lacks raw_size or raw_sha256");
-  // Never trust raw_size for an allocation: decompress as a stream into a buffer that grows with the output
-  // actually produced, and stop as soon as it exceeds raw_size.
-  Attachment a;
-  a.name = name;
-  a.description = desc ? *desc : "";
+std::vector<Result<Attachment>> ArchiveReader::Impl::read_attachments() const {
+  const std::vector<std::string>& names = summary.attachment_names;
+  std::vector<Result<Attachment>> out;
+  auto all_fail = [&](const std::string& why) {
+    out.clear();
+    for (const auto& name : names) out.push_back(verification_error(path + ": attachment " + name + ": " + why));
+    return out;
+  };
+  if (names.empty()) return out;
+  auto z = h5::read_numeric_dataset<std::uint8_t>(file.get(), format::kAttachments, H5T_NATIVE_UINT8, summary.file_bytes);
+  if (!z) return all_fail(z.error().message);
+  std::uint64_t want = 0;
+  for (std::uint64_t n : attachment_sizes) want += n;  // each at most 2^40 (checked by open), so no overflow
+  // Never trust the sizes for an allocation: decompress as a stream into a buffer that grows with the output
+  // actually produced, and stop as soon as it exceeds their sum.
+  std::vector<std::uint8_t> bytes;
   std::unique_ptr<ZSTD_DStream, std::size_t (*)(ZSTD_DStream*)> ds(ZSTD_createDStream(), ZSTD_freeDStream);
-  const std::uint64_t want = static_cast<std::uint64_t>(*raw_size);
   ZSTD_inBuffer in{z->data(), z->size(), 0};
   std::size_t last = 1;
   while (true) {
-    const std::size_t old = a.bytes.size();
+    const std::size_t old = bytes.size();
     const std::size_t grow = static_cast<std::size_t>(std::min<std::uint64_t>(want - std::min<std::uint64_t>(want, old), 1u << 20)) + 1;
-    a.bytes.resize(old + grow);
-    ZSTD_outBuffer out{a.bytes.data() + old, grow, 0};
-    last = ZSTD_decompressStream(ds.get(), &out, &in);
-    a.bytes.resize(old + out.pos);
-    if (ZSTD_isError(last) || a.bytes.size() > want) break;
-    if (last == 0) break;                                    // frame complete
-    if (in.pos == in.size && out.pos < grow) break;          // input exhausted mid-frame
+    bytes.resize(old + grow);
+    ZSTD_outBuffer o{bytes.data() + old, grow, 0};
+    last = ZSTD_decompressStream(ds.get(), &o, &in);
+    bytes.resize(old + o.pos);
+    if (ZSTD_isError(last) || bytes.size() > want) break;
+    if (last == 0) break;                                  // frame complete
+    if (in.pos == in.size && o.pos < grow) break;          // input exhausted mid-frame
   }
-  if (ZSTD_isError(last) || last != 0 || in.pos != in.size || a.bytes.size() != want || sha256_hex(a.bytes) != *raw_sha)
-    return verification_error(path + ": attachment " + name + " is damaged (its SHA-256 does not match)");
-  return a;
+  if (ZSTD_isError(last) || last != 0 || in.pos != in.size || bytes.size() != want)
+    return all_fail("damaged (the attachments frame does not decompress to the stored sizes)");
+  std::size_t at = 0;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    Attachment a;
+    a.name = names[i];
+    a.description = attachment_descriptions[i];
+    a.bytes.assign(bytes.begin() + static_cast<std::ptrdiff_t>(at), bytes.begin() + static_cast<std::ptrdiff_t>(at + attachment_sizes[i]));
+    at += attachment_sizes[i];
+    if (sha256_hex(a.bytes) != attachment_sha256[i])
+      out.push_back(verification_error(path + ": attachment " + a.name + " is damaged (its SHA-256 does not match)"));
+    else
+      out.push_back(std::move(a));
+  }
+  return out;
 }
 
 ArchiveReader::ArchiveReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -269,23 +285,38 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
       S.warnings.insert(S.warnings.begin(), w->begin(), w->end());
     }
   }
-  if (h5::exists(f, format::kAttachmentsGroup)) {
-    h5::Handle g(H5Gopen2(f, format::kAttachmentsGroup, H5P_DEFAULT));
-    H5G_info_t gi;
-    if (H5Gget_info(g.get(), &gi) < 0 || gi.nlinks > 10000) return impl->fail("/attachments cannot be listed");
-    std::vector<std::pair<std::int64_t, std::string>> order;
-    for (hsize_t i = 0; i < gi.nlinks; ++i) {
-      char name[1024];
-      if (H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0)
-        return impl->fail("/attachments cannot be listed");
-      h5::Handle d(H5Dopen2(g.get(), name, H5P_DEFAULT));
-      if (!d.valid()) return impl->fail(std::string("/attachments/") + name + " is not a dataset");
-      auto idx = h5::read_int_attr(d.get(), "index");
-      if (!idx) return impl->fail(std::string("/attachments/") + name + ": " + idx.error().message);
-      order.emplace_back(*idx, name);
+  if (h5::exists(f, format::kAttachments)) {
+    h5::Handle d(H5Dopen2(f, format::kAttachments, H5P_DEFAULT));
+    if (!d.valid()) return impl->fail("/attachments is not a dataset");
+    auto names = need(h5::read_string_array_attr(d.get(), "names", 10000), "/attachments");
+    auto descs = need(h5::read_string_array_attr(d.get(), "descriptions", 10000), "/attachments");
+    std::vector<hsize_t> sdims, ddims;
+    auto sizes = need(h5::read_uint_array_attr(d.get(), "raw_sizes", 10000, &sdims), "/attachments");
+    auto shas = need(h5::read_uint_array_attr(d.get(), "raw_sha256", 32 * 10000, &ddims), "/attachments");
+    auto enc = need(h5::read_string_attr(d.get(), "encoding"), "/attachments");
+    if (!names) return names.error();
+    if (!descs) return descs.error();
+    if (!sizes) return sizes.error();
+    if (!shas) return shas.error();
+    if (!enc) return enc.error();
+    if (*enc != "zstd") return impl->fail("/attachments encoding \"" + *enc + "\" is unknown");
+    const std::size_t n = names->size();
+    if (descs->size() != n || sizes->size() != n || sdims.size() != 1 || ddims.size() != 2 || ddims[0] != n || ddims[1] != 32)
+      return impl->fail("/attachments: names, descriptions, raw_sizes and raw_sha256 do not describe the same attachments");
+    static const char* hex = "0123456789abcdef";
+    for (std::size_t i = 0; i < n; ++i) {
+      if ((*sizes)[i] > (1ull << 40)) return impl->fail("/attachments: attachment " + (*names)[i] + " is implausibly large");
+      std::string h;
+      for (std::size_t k = 0; k < 32; ++k) {
+        const std::uint64_t b = (*shas)[i * 32 + k];
+        h.push_back(hex[(b >> 4) & 15]);
+        h.push_back(hex[b & 15]);
+      }
+      impl->attachment_sha256.push_back(std::move(h));
     }
-    std::sort(order.begin(), order.end());
-    for (auto& [i, name] : order) S.attachment_names.push_back(std::move(name));
+    S.attachment_names = std::move(*names);
+    impl->attachment_descriptions = std::move(*descs);
+    impl->attachment_sizes = std::move(*sizes);
   }
   // Codec.
   if (!h5::exists(f, format::kCodecGroup)) return impl->fail("the /codec group is missing");
@@ -423,8 +454,7 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
   if (whole) {
     // Attachments describe the whole source file; a partial decode has no use for them (spec §5).
     if (with_attachments)
-      for (const auto& name : S.attachment_names) {
-        auto a = I.read_attachment(name);
+      for (auto& a : I.read_attachments()) {
         if (!a) return a.error();
         rec.attachments.push_back(std::move(*a));
       }
@@ -490,9 +520,11 @@ std::vector<IntegrityCheck> ArchiveReader::check_all() const {
       out.insert(out.end(), d.begin(), d.end());
     }
   }
-  for (const auto& name : S.attachment_names) {
-    auto a = I.read_attachment(name);
-    out.push_back({std::string(format::kAttachmentsGroup) + "/" + name, "raw_sha256", a.ok(), a ? "" : a.error().message});
+  {
+    auto attachments = I.read_attachments();
+    for (std::size_t i = 0; i < attachments.size(); ++i)
+      out.push_back({std::string(format::kAttachments) + " " + S.attachment_names[i], "raw_sha256", attachments[i].ok(),
+                     attachments[i] ? "" : attachments[i].error().message});
   }
   // The stored per-axis errors must honour the stored bound.
   double stored_mm = 0, stored_rate = 0;

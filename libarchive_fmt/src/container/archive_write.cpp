@@ -8,6 +8,7 @@
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <set>
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -121,49 +122,58 @@ Status write_events(hid_t rec_group, const std::vector<Event>& events) {
   return {};
 }
 
-// An attachment as stored: its zstd frame beside what describes the raw bytes (spec §3.4).
-struct StoredAttachment {
-  const Attachment* source = nullptr;
+// The attachments as stored (spec §3.4): one zstd frame of all their bytes, in the source's order.
+struct StoredAttachments {
   std::vector<std::uint8_t> z;
 };
 
-Result<std::vector<StoredAttachment>> compress_attachments(const std::vector<Attachment>& attachments) {
-  std::vector<StoredAttachment> out;
+Result<StoredAttachments> compress_attachments(const std::vector<Attachment>& attachments) {
+  StoredAttachments out;
+  if (attachments.empty()) return out;
+  std::vector<std::uint8_t> all;
+  std::set<std::string> names;
   for (const Attachment& a : attachments) {
-    if (a.name.empty() || a.name.find('/') != std::string::npos || a.name == "." )
-      return output_error("attachment name '" + a.name + "' cannot be stored");
-    StoredAttachment s;
-    s.source = &a;
-    s.z.resize(ZSTD_compressBound(a.bytes.size()));
-    const std::size_t zn = ZSTD_compress(s.z.data(), s.z.size(), a.bytes.data(), a.bytes.size(), 19);
-    if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on attachment ") + a.name + ": " + ZSTD_getErrorName(zn));
-    s.z.resize(zn);
-    out.push_back(std::move(s));
+    if (a.name.empty() || !names.insert(a.name).second)
+      return output_error("attachment name '" + a.name + "' is empty or repeated");
+    all.insert(all.end(), a.bytes.begin(), a.bytes.end());
   }
+  out.z.resize(ZSTD_compressBound(all.size()));
+  const std::size_t zn = ZSTD_compress(out.z.data(), out.z.size(), all.data(), all.size(), 19);
+  if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on the attachments: ") + ZSTD_getErrorName(zn));
+  out.z.resize(zn);
   return out;
 }
 
-Status write_attachments(hid_t file, const std::vector<StoredAttachment>& attachments) {
+Status write_attachments(hid_t file, const std::vector<Attachment>& attachments, const StoredAttachments& stored) {
   if (attachments.empty()) return {};
-  auto g = make_group(file, format::kAttachmentsGroup, static_cast<unsigned>(attachments.size()), Order::free);
-  if (!g) return g.error();
-  for (std::size_t idx = 0; idx < attachments.size(); ++idx) {
-    const Attachment& a = *attachments[idx].source;
-    const std::vector<std::uint8_t>& z = attachments[idx].z;
-    const std::string path = a.name;
-    MOCARC_TRY(h5::write_numeric_dataset(g->get(), path.c_str(), H5T_NATIVE_UINT8, {z.size()}, z.data(), 1));
-    h5::Handle d(H5Dopen2(g->get(), path.c_str(), H5P_DEFAULT));
-    MOCARC_TRY(h5::write_uint_attr(d.get(), "index", idx));  // the source's order (spec §3.4)
-    MOCARC_TRY(h5::write_string_attr(d.get(), "description", a.description));
-    MOCARC_TRY(h5::write_string_attr(d.get(), "encoding", "zstd"));
-    MOCARC_TRY(h5::write_uint_attr(d.get(), "raw_size", a.bytes.size()));
-    MOCARC_TRY(h5::write_string_attr(d.get(), "raw_sha256", sha256_hex(a.bytes)));
+  std::vector<std::string> names, descriptions;
+  std::vector<std::uint64_t> sizes;
+  std::vector<std::uint8_t> digests;
+  std::size_t table_bytes = 0;
+  for (const Attachment& a : attachments) {
+    names.push_back(a.name);
+    descriptions.push_back(a.description);
+    sizes.push_back(a.bytes.size());
+    const std::string hex = sha256_hex(a.bytes);  // 64 lowercase hex digits -> 32 bytes
+    for (std::size_t i = 0; i + 1 < hex.size(); i += 2)
+      digests.push_back(static_cast<std::uint8_t>(std::stoi(hex.substr(i, 2), nullptr, 16)));
+    table_bytes += a.name.size() + a.description.size() + 42;
   }
+  // Attributes live in the object header, whose messages HDF5 limits to 64 KiB.
+  if (table_bytes > 16384) return output_error("too many attachments, or descriptions too long, to be stored");
+  MOCARC_TRY(h5::write_numeric_dataset(file, format::kAttachments, H5T_NATIVE_UINT8, {stored.z.size()}, stored.z.data(), 1));
+  h5::Handle d(H5Dopen2(file, format::kAttachments, H5P_DEFAULT));
+  const hsize_t n = attachments.size();
+  MOCARC_TRY(h5::write_string_attr(d.get(), "encoding", "zstd"));
+  MOCARC_TRY(h5::write_string_array_attr(d.get(), "names", names));
+  MOCARC_TRY(h5::write_string_array_attr(d.get(), "descriptions", descriptions));
+  MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sizes", H5T_STD_U64LE, {n}, H5T_NATIVE_UINT64, sizes.data()));
+  MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sha256", H5T_STD_U8LE, {n, 32}, H5T_NATIVE_UINT8, digests.data()));
   return {};
 }
 
 Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info,
-                 const std::vector<StoredAttachment>& attachments) {
+                 const StoredAttachments& attachments) {
   const EncodedLayout& L = enc.layout;
   const double mm_per_unit = millimetres_per_unit(rec.units);
   // Root: what this file is (spec §3.2).
@@ -226,7 +236,7 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(write_events(r, rec.events));
     if (!rec.warnings.empty()) MOCARC_TRY(h5::write_string_dataset(r, "warnings", rec.warnings));
   }
-  MOCARC_TRY(write_attachments(file, attachments));
+  MOCARC_TRY(write_attachments(file, rec.attachments, attachments));
   // The coded coordinates.
   {
     auto g = make_group(file, format::kCodecGroup, 5, Order::free);
@@ -359,7 +369,7 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     std::uint64_t payload = 0;
     for (const auto& seg : enc.segments) payload += seg.size();
     max_chunks = std::max<hsize_t>(1, (payload + format::kPayloadChunkBytes - 1) / format::kPayloadChunkBytes);
-    for (const auto& a : *attachments) max_chunks = std::max(max_chunks, h5::numeric_chunks({a.z.size()}, 1));
+    max_chunks = std::max(max_chunks, h5::numeric_chunks({attachments->z.size()}, 1));
     const std::size_t gap_rows = layout::gap_intervals(rec).size() / 3;
     max_chunks = std::max(max_chunks, h5::numeric_chunks({gap_rows, 3}, 4));
   }
@@ -369,7 +379,7 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     h5::Handle fapl = make_fapl();
     h5::Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
     H5Pset_attr_phase_change(fcpl.get(), 256, 200);  // root attributes stay in its object header
-    H5Pset_est_link_info(fcpl.get(), 4, 16);           // the root holds at most four groups
+    H5Pset_est_link_info(fcpl.get(), 4, 12);           // the root holds at most four objects
     // Chunk-index B-tree nodes hold 2k entries and cost about 48 + 64 k bytes whether full or not: the
     // default k = 32 costs 2 KiB per chunked dataset, which would dominate a short recording's archive. k is
     // chosen so that one node holds the chunks of the largest chunked dataset (k = 1, a 112-byte node, for a

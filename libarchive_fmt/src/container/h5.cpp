@@ -101,6 +101,31 @@ Status write_uint_attr(hid_t obj, const char* name, std::uint64_t value) {
   return write_attr(obj, name, H5T_NATIVE_UINT64, &value);
 }
 
+Status write_string_array_attr(hid_t obj, const char* name, const std::vector<std::string>& values) {
+  std::size_t width = 0;
+  for (const auto& v : values) width = std::max(width, v.size());
+  Handle t = fixed_utf8_type(width);
+  std::vector<char> buf(values.size() * (width + 1), '\0');
+  for (std::size_t i = 0; i < values.size(); ++i) std::memcpy(buf.data() + i * (width + 1), values[i].data(), values[i].size());
+  const hsize_t n = values.size();
+  Handle space(H5Screate_simple(1, &n, nullptr));
+  if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+  Handle a(H5Acreate2(obj, name, t.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT));
+  if (!a.valid() || (n > 0 && H5Awrite(a.get(), t.get(), buf.data()) < 0))
+    return output_error(std::string("cannot write attribute ") + name + ": " + error_stack_text());
+  return {};
+}
+
+Status write_uint_array_attr(hid_t obj, const char* name, hid_t file_type, const std::vector<hsize_t>& dims,
+                             hid_t mem_type, const void* data) {
+  Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr));
+  if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+  Handle a(H5Acreate2(obj, name, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT));
+  if (!a.valid() || H5Awrite(a.get(), mem_type, data) < 0)
+    return output_error(std::string("cannot write attribute ") + name + ": " + error_stack_text());
+  return {};
+}
+
 Result<Handle> create_group(hid_t parent, const char* name) {
   Handle gcpl = object_create_plist(H5P_GROUP_CREATE);
   Handle g(H5Gcreate2(parent, name, H5P_DEFAULT, gcpl.get(), H5P_DEFAULT));
@@ -278,6 +303,60 @@ Result<std::vector<hsize_t>> dataset_dims(hid_t dset) {
   std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
   if (rank > 0) H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
   return dims;
+}
+
+Result<std::vector<std::string>> read_string_array_attr(hid_t obj, const char* name, std::uint64_t max_elems) {
+  if (H5Aexists(obj, name) <= 0) return input_error(std::string("attribute '") + name + "' is missing");
+  Handle a(H5Aopen(obj, name, H5P_DEFAULT));
+  Handle ft(H5Aget_type(a.get()));
+  Handle space(H5Aget_space(a.get()));
+  const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+  if (!a.valid() || H5Tget_class(ft.get()) != H5T_STRING || H5Sget_simple_extent_ndims(space.get()) != 1 || n < 0 ||
+      static_cast<std::uint64_t>(n) > max_elems)
+    return input_error(std::string("attribute '") + name + "' is not a list of texts");
+  std::vector<std::string> out;
+  if (H5Tis_variable_str(ft.get()) > 0) {
+    Handle mt = utf8_string_type();
+    H5Tset_cset(mt.get(), H5Tget_cset(ft.get()));
+    std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
+    if (n > 0 && H5Aread(a.get(), mt.get(), ptrs.data()) < 0)
+      return input_error(std::string("attribute '") + name + "' cannot be read");
+    for (char* p : ptrs) {
+      out.emplace_back(p ? p : "");
+      if (p) H5free_memory(p);
+    }
+    return out;
+  }
+  const std::size_t width = H5Tget_size(ft.get());
+  if (width == 0 || width > (1u << 16)) return input_error(std::string("attribute '") + name + "' is implausibly wide");
+  std::vector<char> buf(static_cast<std::size_t>(n) * width + 1, '\0');
+  Handle mt(H5Tcopy(ft.get()));
+  if (n > 0 && H5Aread(a.get(), mt.get(), buf.data()) < 0)
+    return input_error(std::string("attribute '") + name + "' cannot be read");
+  for (hssize_t i = 0; i < n; ++i) {
+    const char* p = buf.data() + static_cast<std::size_t>(i) * width;
+    out.emplace_back(p, strnlen(p, width));
+  }
+  return out;
+}
+
+Result<std::vector<std::uint64_t>> read_uint_array_attr(hid_t obj, const char* name, std::uint64_t max_elems,
+                                                        std::vector<hsize_t>* dims) {
+  if (H5Aexists(obj, name) <= 0) return input_error(std::string("attribute '") + name + "' is missing");
+  Handle a(H5Aopen(obj, name, H5P_DEFAULT));
+  Handle ft(H5Aget_type(a.get()));
+  Handle space(H5Aget_space(a.get()));
+  const int rank = H5Sget_simple_extent_ndims(space.get());
+  const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+  if (!a.valid() || H5Tget_class(ft.get()) != H5T_INTEGER || rank < 1 || rank > 2 || n < 0 ||
+      static_cast<std::uint64_t>(n) > max_elems)
+    return input_error(std::string("attribute '") + name + "' is not an array of integers");
+  dims->assign(static_cast<std::size_t>(rank), 0);
+  H5Sget_simple_extent_dims(space.get(), dims->data(), nullptr);
+  std::vector<std::uint64_t> out(static_cast<std::size_t>(n));
+  if (n > 0 && H5Aread(a.get(), H5T_NATIVE_UINT64, out.data()) < 0)
+    return input_error(std::string("attribute '") + name + "' cannot be read");
+  return out;
 }
 
 Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols) {

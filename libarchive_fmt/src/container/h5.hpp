@@ -52,6 +52,10 @@ Status write_string_attr(hid_t obj, const char* name, const std::string& value);
 Status write_double_attr(hid_t obj, const char* name, double value);
 Status write_int_attr(hid_t obj, const char* name, std::int64_t value);
 Status write_uint_attr(hid_t obj, const char* name, std::uint64_t value);
+// 1-D array attributes (spec §3.4): fixed-length UTF-8 texts as wide as the longest + 1; unsigned integers.
+Status write_string_array_attr(hid_t obj, const char* name, const std::vector<std::string>& values);
+Status write_uint_array_attr(hid_t obj, const char* name, hid_t file_type, const std::vector<hsize_t>& dims,
+                             hid_t mem_type, const void* data);
 Result<Handle> create_group(hid_t parent, const char* name);
 // 1-D vector of UTF-8 strings (variable length).
 Status write_string_dataset(hid_t parent, const char* name, const std::vector<std::string>& values,
@@ -76,6 +80,11 @@ struct AttrValue {
 };
 // `skip`: an attribute name to leave out (the fixity digest, which is not part of the values it covers).
 Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj, const char* skip = nullptr);
+// A 1-D text array attribute (fixed or variable length), at most max_elems values.
+Result<std::vector<std::string>> read_string_array_attr(hid_t obj, const char* name, std::uint64_t max_elems);
+// An integer array attribute read as uint64 (with its dims), at most max_elems values.
+Result<std::vector<std::uint64_t>> read_uint_array_attr(hid_t obj, const char* name, std::uint64_t max_elems,
+                                                        std::vector<hsize_t>* dims);
 Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols = nullptr);
 // Dimensions of a dataset (rank <= 2 enforced by callers).
 Result<std::vector<hsize_t>> dataset_dims(hid_t dset);
