@@ -130,8 +130,8 @@ def main(argv):
     codec = f["codec"]
     scheme = text(codec.attrs["scheme"])
     L = int(codec.attrs["block_frames"])
-    K = int(codec.attrs["n_blocks"])
-    C = int(codec.attrs["n_channels"])
+    K = -(-nf // L) if nf else 0  # spec §3.6: K = ceil(N / L), C = 3 M
+    C = 3 * nm
     params = {k: (text(v) if isinstance(v, (bytes, np.bytes_, str)) else v.item()) for k, v in codec["payload"].attrs.items()
               if k != "fixity_sha256"}
     index = codec["segment_index"][()]
@@ -158,13 +158,14 @@ def main(argv):
         bad = check_fixity(f)
         for p in bad:
             print("%s: %s: digest mismatch" % (path, p), file=sys.stderr)
-        sums = codec["decoded_sums"][()]
+        table = codec["markers"][()]
+        sums = np.asarray(table["decoded_sum"], dtype=np.float64)
         # spec §8.2: per marker, weight 1 + ((k * 40503) mod 65536) / 65536 of sample k = 3 f + axis
         k = np.arange(3 * nf, dtype=np.uint64).reshape(nf, 3)
         w = 1.0 + ((k * 40503) % 65536).astype(np.float64) / 65536.0
         if sums.shape != (nm,):
-            print("%s: /codec/decoded_sums has the wrong shape" % path, file=sys.stderr)
-            bad.append("decoded_sums")
+            print("%s: /codec/markers has the wrong shape" % path, file=sys.stderr)
+            bad.append("markers")
             sums = np.full(nm, np.nan)
         for m in range(nm):
             keep = present[:, m]

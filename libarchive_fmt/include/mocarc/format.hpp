@@ -26,8 +26,7 @@ inline constexpr const char* kAttachments = "/attachments";
 inline constexpr const char* kCodecGroup = "/codec";
 inline constexpr const char* kSegmentIndex = "/codec/segment_index";
 inline constexpr const char* kPayload = "/codec/payload";
-inline constexpr const char* kMaxAbsError = "/codec/max_abs_error_mm";
-inline constexpr const char* kErrorRate = "/codec/error_rate";
+inline constexpr const char* kMarkerTable = "/codec/markers";  // errors per axis and decoded-content sum
 
 // Limits a reader enforces before allocating (spec/FORMAT.md §6): a file that claims more is rejected.
 inline constexpr std::uint64_t kMaxMarkers = 1u << 20;

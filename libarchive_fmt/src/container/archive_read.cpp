@@ -53,6 +53,36 @@ bool parse_version(const std::string& v, int* major, int* minor) {
   }
 }
 
+// One column of /codec/markers (spec §3.6) as float64: `width` values per marker, n_markers rows.
+Result<std::vector<double>> read_marker_column(hid_t codec, const char* member, std::size_t width, std::size_t n_markers) {
+  h5::Handle d(H5Dopen2(codec, "markers", H5P_DEFAULT));
+  if (!d.valid()) return input_error("the dataset is missing");
+  auto dims = h5::dataset_dims(d.get());
+  if (!dims || dims->size() != 1 || (*dims)[0] != n_markers) return input_error("it does not have one row per marker");
+  h5::Handle ft(H5Dget_type(d.get()));
+  if (H5Tget_class(ft.get()) != H5T_COMPOUND) return input_error("it is not a table");
+  const int idx = H5Tget_member_index(ft.get(), member);
+  if (idx < 0) return input_error(std::string("it lacks the column ") + member);
+  h5::Handle col(H5Tget_member_type(ft.get(), static_cast<unsigned>(idx)));
+  const H5T_class_t cls = H5Tget_class(col.get());
+  bool ok = width == 1 ? cls == H5T_FLOAT : cls == H5T_ARRAY;
+  if (ok && width > 1) {
+    h5::Handle base(H5Tget_super(col.get()));
+    hsize_t n = 0;
+    ok = H5Tget_array_ndims(col.get()) == 1 && H5Tget_array_dims2(col.get(), &n) == 1 && n == width &&
+         H5Tget_class(base.get()) == H5T_FLOAT;
+  }
+  if (!ok) return input_error(std::string("its column ") + member + " is not " + std::to_string(width) + " real number(s)");
+  const hsize_t w = width;
+  h5::Handle mcol(width == 1 ? H5Tcopy(H5T_NATIVE_DOUBLE) : H5Tarray_create2(H5T_NATIVE_DOUBLE, 1, &w));
+  h5::Handle mt(H5Tcreate(H5T_COMPOUND, width * sizeof(double)));
+  H5Tinsert(mt.get(), member, 0, mcol.get());
+  std::vector<double> out(n_markers * width);
+  if (n_markers > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
+    return verification_error("it cannot be read: " + h5::error_stack_text());
+  return out;
+}
+
 Result<std::vector<Event>> read_events(hid_t rec_group) {
   std::vector<Event> out;
   if (H5Lexists(rec_group, "events", H5P_DEFAULT) <= 0) return out;
@@ -328,22 +358,14 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     L.scheme = *scheme;
     impl->scheme = find_scheme(L.scheme);
     if (!impl->scheme) return impl->fail("coded with scheme \"" + L.scheme + "\", which this reader does not know");
-    std::int64_t v[4];
-    const char* keys[4] = {"n_frames", "n_channels", "block_frames", "n_blocks"};
-    for (int i = 0; i < 4; ++i) {
-      auto x = need(h5::read_int_attr(c.get(), keys[i]), "/codec");
-      if (!x) return x.error();
-      if (*x < 0) return impl->fail(std::string("/codec ") + keys[i] + " is negative");
-      v[i] = *x;
-    }
-    L.n_frames = static_cast<std::size_t>(v[0]);
-    L.n_channels = static_cast<std::size_t>(v[1]);
-    L.block_frames = static_cast<std::size_t>(v[2]);
-    L.n_blocks = static_cast<std::size_t>(v[3]);
-    if (L.n_frames != S.n_frames || L.n_channels != 3 * S.marker_names.size())
-      return impl->fail("/codec does not match /recording (frames or channels differ)");
-    if (L.n_frames > 0 && (L.block_frames == 0 || L.n_blocks != (L.n_frames + L.block_frames - 1) / L.block_frames))
-      return impl->fail("/codec block_frames and n_blocks do not cover n_frames");
+    // N and C come from /recording, K = ceil(N / L) (spec §3.6).
+    auto bf = need(h5::read_int_attr(c.get(), "block_frames"), "/codec");
+    if (!bf) return bf.error();
+    if (*bf < 0 || (S.n_frames > 0 && *bf == 0)) return impl->fail("/codec block_frames is not a positive number");
+    L.n_frames = S.n_frames;
+    L.n_channels = 3 * S.marker_names.size();
+    L.block_frames = static_cast<std::size_t>(*bf);
+    L.n_blocks = L.n_frames == 0 ? 0 : (L.n_frames + L.block_frames - 1) / L.block_frames;
     if (static_cast<std::uint64_t>(L.n_channels) * L.n_blocks > format::kMaxSegments)
       return impl->fail("/codec has implausibly many segments");
     auto kind = need(h5::read_string_attr(c.get(), "target_kind"), "/codec");
@@ -386,11 +408,10 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
         !std::is_sorted(impl->segment_index.begin(), impl->segment_index.end()))
       return impl->fail("/codec/segment_index does not describe /codec/payload");
     const std::size_t nm = S.marker_names.size();
-    auto maxe = need(h5::read_numeric_dataset<double>(c.get(), "max_abs_error_mm", H5T_NATIVE_DOUBLE, 3 * nm), "/codec");
-    auto rate = need(h5::read_numeric_dataset<double>(c.get(), "error_rate", H5T_NATIVE_DOUBLE, 3 * nm), "/codec");
+    auto maxe = need(read_marker_column(c.get(), "max_abs_error_mm", 3, nm), "/codec/markers");
+    auto rate = need(read_marker_column(c.get(), "error_rate", 3, nm), "/codec/markers");
     if (!maxe) return maxe.error();
     if (!rate) return rate.error();
-    if (maxe->size() != 3 * nm || rate->size() != 3 * nm) return impl->fail("/codec error tables have the wrong shape");
     S.errors.resize(nm);
     for (std::size_t m = 0; m < nm; ++m)
       for (int a = 0; a < 3; ++a) {
@@ -468,10 +489,12 @@ std::vector<IntegrityCheck> ArchiveReader::check_decoded(const Recording& decode
   const ArchiveSummary& S = I.summary;
   std::vector<IntegrityCheck> out;
   const std::size_t nm = S.marker_names.size();
-  auto sums = h5::read_numeric_dataset<double>(I.file.get(), fixity::kDecodedSums, H5T_NATIVE_DOUBLE, nm);
-  if (!sums || sums->size() != nm) {
+  h5::Handle codec(H5Gopen2(I.file.get(), format::kCodecGroup, H5P_DEFAULT));
+  auto sums = codec.valid() ? read_marker_column(codec.get(), "decoded_sum", 1, nm)
+                            : Result<std::vector<double>>(input_error("/codec cannot be opened"));
+  if (!sums) {
     out.push_back({fixity::kDecodedSums, "decoded_sums", false,
-                   I.path + ": " + fixity::kDecodedSums + (sums ? " has the wrong shape" : " is missing or unreadable")});
+                   I.path + ": " + fixity::kDecodedSums + ": " + sums.error().message});
     return out;
   }
   if (decoded.n_markers() != nm || decoded.n_frames != S.n_frames) {

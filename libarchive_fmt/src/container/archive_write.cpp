@@ -4,11 +4,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <set>
+#include <string_view>
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -41,20 +43,32 @@ std::string now_utc_iso8601() {
 // properties, spec §3.3, §3.5); tracking costs 2 bytes per attribute and a header message.
 enum class Order { kept, free };
 
-h5::Handle group_creation_plist(unsigned n_links, Order order) {
+// What a scalar attribute of this name and value size costs in an object header, about (spec §3.1).
+std::size_t attr_bytes(std::string_view name, std::size_t value_bytes) { return name.size() + value_bytes + 32; }
+
+// Sizes a group's first object header for its links and for `attrs` bytes of attributes: what does not fit
+// goes to continuation blocks, each about 30 bytes of overhead (the root had five of them). HDF5 sizes the
+// header from the expected link count, so the attribute bytes are expressed as links of 16-byte names (27
+// bytes each); links stay compact (no dense-storage heap) however many are expected.
+void size_group_header(hid_t gcpl, std::size_t n_links, std::size_t attrs) {
+  H5Pset_link_phase_change(gcpl, 60000, 50000);
+  H5Pset_est_link_info(gcpl, static_cast<unsigned>(std::min<std::size_t>(n_links + (attrs + 39) / 40, 50000)), 16);
+}
+
+h5::Handle group_creation_plist(unsigned n_links, Order order, std::size_t attrs) {
   // Tracked but not indexed, and compact up to 256 attributes: they stay in the object header instead of
   // a dense-storage B-tree and heap (about 4 KiB saved per group).
   h5::Handle p = h5::object_create_plist(H5P_GROUP_CREATE);
   if (order == Order::kept) H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED);
   H5Pset_attr_phase_change(p.get(), 256, 200);
-  // The object header is sized for the links the group will hold (HDF5's default guesses 4 links), so an
-  // empty group does not carry unused header space (spec §3.1).
-  H5Pset_est_link_info(p.get(), n_links, 16);
+  // The object header is sized for the links and attributes the group will hold (HDF5's default guesses 4
+  // links and no attributes), so that it needs neither unused space nor continuation blocks (spec §3.1).
+  size_group_header(p.get(), n_links, attrs);
   return p;
 }
 
-Result<h5::Handle> make_group(hid_t file, const char* path, unsigned n_links, Order order) {
-  h5::Handle gcpl = group_creation_plist(n_links, order);
+Result<h5::Handle> make_group(hid_t file, const char* path, unsigned n_links, Order order, std::size_t attrs) {
+  h5::Handle gcpl = group_creation_plist(n_links, order, attrs);
   h5::Handle g(H5Gcreate2(file, path, H5P_DEFAULT, gcpl.get(), H5P_DEFAULT));
   if (!g.valid()) return output_error(std::string("cannot create group ") + path + ": " + h5::error_stack_text());
   return g;
@@ -85,6 +99,46 @@ Status write_payload(hid_t codec, const std::vector<std::uint8_t>& payload) {
   h5::Handle d(H5Dcreate2(codec, "payload", H5T_NATIVE_UINT8, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
   if (!d.valid() || (n > 0 && H5Dwrite(d.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, payload.data()) < 0))
     return output_error("cannot write the coefficient payload: " + h5::error_stack_text());
+  return {};
+}
+
+// /codec/markers (spec §3.6): per marker, the measured errors per axis as float32 rounded up (seven significant
+// digits, never below the measured figure) and the decoded-content sum (§8.2). One table, not three datasets:
+// each dataset costs about 130 bytes of headers.
+Status write_marker_table(hid_t codec, const EncodedSet& enc, const std::vector<double>& sums, double mm_per_unit) {
+  struct Row {
+    float max_abs_error_mm[3];
+    float error_rate[3];
+    double decoded_sum;
+  };
+  static_assert(sizeof(Row) == 32);
+  const std::size_t nm = sums.size();
+  std::vector<Row> rows(nm);
+  for (std::size_t m = 0; m < nm; ++m) {
+    for (std::size_t a = 0; a < 3; ++a) {
+      rows[m].max_abs_error_mm[a] = static_cast<float>(layout::round_up_float32(enc.max_abs_error[3 * m + a] * mm_per_unit));
+      rows[m].error_rate[a] = static_cast<float>(layout::round_up_float32(enc.error_rate[3 * m + a]));
+    }
+    rows[m].decoded_sum = sums[m];
+  }
+  const hsize_t three = 3;
+  h5::Handle f3(H5Tarray_create2(H5T_IEEE_F32LE, 1, &three));
+  h5::Handle ft(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
+  H5Tinsert(ft.get(), "max_abs_error_mm", offsetof(Row, max_abs_error_mm), f3.get());
+  H5Tinsert(ft.get(), "error_rate", offsetof(Row, error_rate), f3.get());
+  H5Tinsert(ft.get(), "decoded_sum", offsetof(Row, decoded_sum), H5T_IEEE_F64LE);
+  h5::Handle m3(H5Tarray_create2(H5T_NATIVE_FLOAT, 1, &three));
+  h5::Handle mt(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
+  H5Tinsert(mt.get(), "max_abs_error_mm", offsetof(Row, max_abs_error_mm), m3.get());
+  H5Tinsert(mt.get(), "error_rate", offsetof(Row, error_rate), m3.get());
+  H5Tinsert(mt.get(), "decoded_sum", offsetof(Row, decoded_sum), H5T_NATIVE_DOUBLE);
+  const hsize_t n = nm;
+  h5::Handle space(H5Screate_simple(1, &n, nullptr));
+  h5::Handle dcpl = h5::object_create_plist(H5P_DATASET_CREATE);
+  if (n > 0 && n * sizeof(Row) < 32768) H5Pset_layout(dcpl.get(), H5D_COMPACT);
+  h5::Handle d(H5Dcreate2(codec, "markers", ft.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, rows.data()) < 0))
+    return output_error("cannot write /codec/markers: " + h5::error_stack_text());
   return {};
 }
 
@@ -188,13 +242,10 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_string_attr(root.get(), "created", info.created_utc.empty() ? now_utc_iso8601() : info.created_utc));
     MOCARC_TRY(h5::write_string_attr(root.get(), "hdf5_version",
                                      std::to_string(maj) + "." + std::to_string(min) + "." + std::to_string(rel)));
-    MOCARC_TRY(h5::write_string_attr(root.get(), "spec",
-                                     "mocarc archive format " + std::string(format::kVersion) + " (" +
-                                         std::string(format::kSpecDate) + "), spec/FORMAT.md"));
   }
   // Descriptive metadata, in the order given; no group when there is none (spec §3.5).
   if (!info.metadata.empty()) {
-    auto g = make_group(file, format::kMetadataGroup, 0, Order::kept);
+    auto g = make_group(file, format::kMetadataGroup, 0, Order::kept, 0);  // as /recording/properties
     if (!g) return g.error();
     for (const auto& [k, v] : info.metadata) {
       if (k.empty() || k.find('/') != std::string::npos) return usage_error("metadata key '" + k + "' is not allowed");
@@ -206,7 +257,11 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     auto g = make_group(file, format::kRecordingGroup,
                         1 + !layout::gap_intervals(rec).empty() + !rec.properties.empty() +
                             !rec.events.empty() + !rec.warnings.empty(),
-                        Order::free);
+                        Order::free,
+                        5 * attr_bytes("source_size_bytes", 20) + attr_bytes("units", rec.units.size()) +
+                            attr_bytes("source_file_name", rec.source.file_name.size()) +
+                            attr_bytes("source_format", rec.source.format.size()) +
+                            attr_bytes("source_sha256", rec.source.sha256.size()));
     if (!g) return g.error();
     const hid_t r = g->get();
     MOCARC_TRY(h5::write_double_attr(r, "rate_hz", rec.rate_hz));
@@ -225,7 +280,8 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
       MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
     if (!rec.properties.empty()) {
       // One text attribute per property, in order: each only as long as its value (spec §3.3).
-      auto pg = make_group(file, format::kProperties, 0, Order::kept);
+      // No reservation: a group of many attributes grows with few continuation blocks anyway (measured).
+      auto pg = make_group(file, format::kProperties, 0, Order::kept, 0);
       if (!pg) return pg.error();
       for (const auto& [k, v] : rec.properties) {
         if (k.empty() || H5Aexists(pg->get(), k.c_str()) > 0)
@@ -239,14 +295,13 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
   MOCARC_TRY(write_attachments(file, rec.attachments, attachments));
   // The coded coordinates.
   {
-    auto g = make_group(file, format::kCodecGroup, 5, Order::free);
+    auto g = make_group(file, format::kCodecGroup, 3, Order::free,
+                        attr_bytes("scheme", L.scheme.size()) + attr_bytes("target_kind", 16) + 3 * attr_bytes("coefficients_kept", 20));
     if (!g) return g.error();
     const hid_t c = g->get();
     MOCARC_TRY(h5::write_string_attr(c, "scheme", L.scheme));
-    MOCARC_TRY(h5::write_uint_attr(c, "n_frames", L.n_frames));
-    MOCARC_TRY(h5::write_uint_attr(c, "n_channels", L.n_channels));
+    // N and C are /recording's, K = ceil(N / L): not repeated here (spec §3.6).
     MOCARC_TRY(h5::write_uint_attr(c, "block_frames", L.block_frames));
-    MOCARC_TRY(h5::write_uint_attr(c, "n_blocks", L.n_blocks));
     MOCARC_TRY(h5::write_string_attr(c, "target_kind", layout::target_kind_name(info.target.kind)));
     MOCARC_TRY(h5::write_double_attr(c, "target_value", info.target.value));
     MOCARC_TRY(h5::write_uint_attr(c, "coefficients_kept", enc.coefficients_kept));
@@ -276,21 +331,13 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
       h5::Handle pd(H5Dopen2(c, "payload", H5P_DEFAULT));
       MOCARC_TRY(write_params(pd.get(), L.params));
     }
-    // float32, rounded up: seven significant digits of a measured error, never below it (spec §3.6).
-    std::vector<float> err_mm(enc.max_abs_error.size()), err_rate(enc.error_rate.size());
-    for (std::size_t i = 0; i < err_mm.size(); ++i)
-      err_mm[i] = static_cast<float>(layout::round_up_float32(enc.max_abs_error[i] * mm_per_unit));
-    for (std::size_t i = 0; i < err_rate.size(); ++i)
-      err_rate[i] = static_cast<float>(layout::round_up_float32(enc.error_rate[i]));
-    MOCARC_TRY(h5::write_numeric_dataset(c, "max_abs_error_mm", H5T_NATIVE_FLOAT, {rec.n_markers(), 3}, err_mm.data(), 4));
-    MOCARC_TRY(h5::write_numeric_dataset(c, "error_rate", H5T_NATIVE_FLOAT, {rec.n_markers(), 3}, err_rate.data(), 4));
     // The decoded-content sums (spec §8.2), FLAC's MD5 of the decoded audio made robust to last-bit rounding.
     const Scheme* scheme = find_scheme(L.scheme);
     if (!scheme) return output_error("unknown scheme " + L.scheme);
     auto decoded = decode_all(*scheme, enc);
     if (!decoded) return output_error("the encoded set cannot be decoded: " + decoded.error().message);
     const std::vector<double> sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
-    MOCARC_TRY(h5::write_numeric_dataset(c, "decoded_sums", H5T_NATIVE_DOUBLE, {rec.n_markers()}, sums.data(), 8));
+    MOCARC_TRY(write_marker_table(c, enc, sums, mm_per_unit));
   }
   return {};
 }
@@ -379,7 +426,12 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     h5::Handle fapl = make_fapl();
     h5::Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
     H5Pset_attr_phase_change(fcpl.get(), 256, 200);  // root attributes stay in its object header
-    H5Pset_est_link_info(fcpl.get(), 4, 12);           // the root holds at most four objects
+    // The root holds at most four objects, six short attributes and the fixity table (spec §3.2, §8.1).
+    {
+      std::size_t objects = 2 + 4 + !info.metadata.empty() + !rec.attachments.empty() + !rec.properties.empty() +
+                            !layout::gap_intervals(rec).empty() + !rec.events.empty() + !rec.warnings.empty();
+      size_group_header(fcpl.get(), 4, 6 * attr_bytes("min_reader_version", 24) + attr_bytes("fixity_sha256", 32 * objects + 16));
+    }
     // Chunk-index B-tree nodes hold 2k entries and cost about 48 + 64 k bytes whether full or not: the
     // default k = 32 costs 2 KiB per chunked dataset, which would dominate a short recording's archive. k is
     // chosen so that one node holds the chunks of the largest chunked dataset (k = 1, a 112-byte node, for a

@@ -20,7 +20,7 @@ inline constexpr const char* kAttr = "fixity_sha256";
 inline constexpr std::size_t kDigestBytes = 32;
 inline constexpr std::size_t kMaxTableRows = 1024;  // 32 KiB: an attribute stays below HDF5's 64 KiB message limit
 using Digest = std::array<std::uint8_t, kDigestBytes>;
-inline constexpr const char* kDecodedSums = "/codec/decoded_sums";
+inline constexpr const char* kDecodedSums = "/codec/markers";  // its column decoded_sum
 // Relative tolerance of the decoded-content sums (spec §8.2).
 inline constexpr double kSumTolerance = 1e-9;
 // Limits that keep a damaged file from exhausting memory or time during the walk.
