@@ -134,7 +134,8 @@ def main(argv):
     C = 3 * nm
     params = {k: (text(v) if isinstance(v, (bytes, np.bytes_, str)) else v.item()) for k, v in codec["payload"].attrs.items()
               if k != "fixity_sha256"}
-    index = codec["segment_index"][()]
+    sizes = codec["segment_sizes"][()].astype(np.uint64)  # spec §3.6: offsets are the running sums
+    index = np.concatenate([np.zeros(1, dtype=np.uint64), np.cumsum(sizes, dtype=np.uint64)])
     payload = codec["payload"][()].tobytes()
 
     def segment(c, b):

@@ -24,7 +24,7 @@ inline constexpr const char* kEvents = "/recording/events";
 inline constexpr const char* kWarnings = "/recording/warnings";
 inline constexpr const char* kAttachments = "/attachments";
 inline constexpr const char* kCodecGroup = "/codec";
-inline constexpr const char* kSegmentIndex = "/codec/segment_index";
+inline constexpr const char* kSegmentSizes = "/codec/segment_sizes";
 inline constexpr const char* kPayload = "/codec/payload";
 inline constexpr const char* kMarkerTable = "/codec/markers";  // errors per axis and decoded-content sum
 

@@ -23,7 +23,7 @@ struct ArchiveReader::Impl {
   h5::Handle payload;
   ArchiveSummary summary;
   const Scheme* scheme = nullptr;
-  std::vector<std::uint64_t> segment_index;
+  std::vector<std::uint64_t> segment_index;  // offsets: S + 1, from /codec/segment_sizes
   std::vector<std::uint8_t> valid;  // [f * n_markers + m]
 
   Error fail(const std::string& what) const { return input_error(path + ": " + what); }
@@ -319,17 +319,23 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     h5::Handle d(H5Dopen2(f, format::kAttachments, H5P_DEFAULT));
     if (!d.valid()) return impl->fail("/attachments is not a dataset");
     auto names = need(h5::read_string_array_attr(d.get(), "names", 10000), "/attachments");
-    auto descs = need(h5::read_string_array_attr(d.get(), "descriptions", 10000), "/attachments");
+    auto joined = need(h5::read_string_attr(d.get(), "descriptions"), "/attachments");
+    if (!joined) return joined.error();
+    std::vector<std::string> lines;  // spec §3.4: one line per attachment, joined by line feeds
+    for (std::size_t at = 0;;) {
+      const std::size_t lf = joined->find('\n', at);
+      lines.push_back(joined->substr(at, lf == std::string::npos ? std::string::npos : lf - at));
+      if (lf == std::string::npos) break;
+      at = lf + 1;
+    }
+    Result<std::vector<std::string>> descs(std::move(lines));
     std::vector<hsize_t> sdims, ddims;
     auto sizes = need(h5::read_uint_array_attr(d.get(), "raw_sizes", 10000, &sdims), "/attachments");
     auto shas = need(h5::read_uint_array_attr(d.get(), "raw_sha256", 32 * 10000, &ddims), "/attachments");
-    auto enc = need(h5::read_string_attr(d.get(), "encoding"), "/attachments");
     if (!names) return names.error();
     if (!descs) return descs.error();
     if (!sizes) return sizes.error();
     if (!shas) return shas.error();
-    if (!enc) return enc.error();
-    if (*enc != "zstd") return impl->fail("/attachments encoding \"" + *enc + "\" is unknown");
     const std::size_t n = names->size();
     if (descs->size() != n || sizes->size() != n || sdims.size() != 1 || ddims.size() != 2 || ddims[0] != n || ddims[1] != 32)
       return impl->fail("/attachments: names, descriptions, raw_sizes and raw_sha256 do not describe the same attachments");
@@ -387,11 +393,17 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
       else L.params.emplace_back(k, a.d);
     }
     const std::uint64_t n_segments = static_cast<std::uint64_t>(L.n_channels) * L.n_blocks;
-    auto index = need(h5::read_numeric_dataset<std::uint64_t>(c.get(), "segment_index", H5T_NATIVE_UINT64, n_segments + 1),
-                      "/codec/segment_index");
-    if (!index) return index.error();
-    if (index->size() != n_segments + 1) return impl->fail("/codec/segment_index has the wrong length");
-    impl->segment_index = std::move(*index);
+    auto sizes = need(h5::read_numeric_dataset<std::uint64_t>(c.get(), "segment_sizes", H5T_NATIVE_UINT64, n_segments),
+                      "/codec/segment_sizes");
+    if (!sizes) return sizes.error();
+    if (sizes->size() != n_segments) return impl->fail("/codec/segment_sizes has the wrong length");
+    // Offsets from the sizes; a sum past 2^62 cannot describe a payload (checked below against its length).
+    impl->segment_index.assign(1, 0);
+    for (std::uint64_t n : *sizes) {
+      if (n > (1ull << 62) || impl->segment_index.back() > (1ull << 62))
+        return impl->fail("/codec/segment_sizes does not describe /codec/payload");
+      impl->segment_index.push_back(impl->segment_index.back() + n);
+    }
     impl->payload = h5::Handle(H5Dopen2(c.get(), "payload", H5P_DEFAULT));
     if (!impl->payload.valid()) return impl->fail("/codec/payload is missing");
     auto pdims = h5::dataset_dims(impl->payload.get());
@@ -404,9 +416,8 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     std::error_code sec;
     const std::uint64_t fbytes = std::filesystem::file_size(path, sec);
     if (!sec && S.payload_bytes > fbytes) return impl->fail("/codec/payload claims more bytes than the file holds");
-    if (impl->segment_index.front() != 0 || impl->segment_index.back() != S.payload_bytes ||
-        !std::is_sorted(impl->segment_index.begin(), impl->segment_index.end()))
-      return impl->fail("/codec/segment_index does not describe /codec/payload");
+    if (impl->segment_index.back() != S.payload_bytes)
+      return impl->fail("/codec/segment_sizes does not add up to the length of /codec/payload");
     const std::size_t nm = S.marker_names.size();
     auto maxe = need(read_marker_column(c.get(), "max_abs_error_mm", 3, nm), "/codec/markers");
     auto rate = need(read_marker_column(c.get(), "error_rate", 3, nm), "/codec/markers");

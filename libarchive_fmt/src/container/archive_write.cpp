@@ -200,13 +200,16 @@ Result<StoredAttachments> compress_attachments(const std::vector<Attachment>& at
 
 Status write_attachments(hid_t file, const std::vector<Attachment>& attachments, const StoredAttachments& stored) {
   if (attachments.empty()) return {};
-  std::vector<std::string> names, descriptions;
+  std::vector<std::string> names;
+  std::string descriptions;
   std::vector<std::uint64_t> sizes;
   std::vector<std::uint8_t> digests;
   std::size_t table_bytes = 0;
   for (const Attachment& a : attachments) {
     names.push_back(a.name);
-    descriptions.push_back(a.description);
+    if (a.description.find('\n') != std::string::npos)
+      return output_error("the description of attachment " + a.name + " is not one line");
+    descriptions += (names.size() > 1 ? "\n" : "") + a.description;
     sizes.push_back(a.bytes.size());
     const std::string hex = sha256_hex(a.bytes);  // 64 lowercase hex digits -> 32 bytes
     for (std::size_t i = 0; i + 1 < hex.size(); i += 2)
@@ -218,10 +221,13 @@ Status write_attachments(hid_t file, const std::vector<Attachment>& attachments,
   MOCARC_TRY(h5::write_numeric_dataset(file, format::kAttachments, H5T_NATIVE_UINT8, {stored.z.size()}, stored.z.data(), 1));
   h5::Handle d(H5Dopen2(file, format::kAttachments, H5P_DEFAULT));
   const hsize_t n = attachments.size();
-  MOCARC_TRY(h5::write_string_attr(d.get(), "encoding", "zstd"));
   MOCARC_TRY(h5::write_string_array_attr(d.get(), "names", names));
-  MOCARC_TRY(h5::write_string_array_attr(d.get(), "descriptions", descriptions));
-  MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sizes", H5T_STD_U64LE, {n}, H5T_NATIVE_UINT64, sizes.data()));
+  // One text, the descriptions joined by line feeds: an array of fixed-length texts would pad every one to the
+  // longest (spec §3.4).
+  MOCARC_TRY(h5::write_string_attr(d.get(), "descriptions", descriptions));
+  const bool small = std::all_of(sizes.begin(), sizes.end(), [](std::uint64_t x) { return x <= 0xffffffffu; });
+  MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sizes", small ? H5T_STD_U32LE : H5T_STD_U64LE, {n},
+                                       H5T_NATIVE_UINT64, sizes.data()));
   MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sha256", H5T_STD_U8LE, {n, 32}, H5T_NATIVE_UINT8, digests.data()));
   return {};
 }
@@ -305,26 +311,27 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_string_attr(c, "target_kind", layout::target_kind_name(info.target.kind)));
     MOCARC_TRY(h5::write_double_attr(c, "target_value", info.target.value));
     MOCARC_TRY(h5::write_uint_attr(c, "coefficients_kept", enc.coefficients_kept));
-    std::vector<std::uint64_t> index(enc.segments.size() + 1, 0);
-    std::uint64_t total = 0;
-    for (std::size_t i = 0; i < enc.segments.size(); ++i) {
-      index[i] = total;
-      total += enc.segments[i].size();
+    std::vector<std::uint64_t> sizes;
+    std::uint64_t total = 0, largest = 0;
+    for (const auto& seg : enc.segments) {
+      sizes.push_back(seg.size());
+      total += seg.size();
+      largest = std::max<std::uint64_t>(largest, seg.size());
     }
-    index.back() = total;
     std::vector<std::uint8_t> payload;
     payload.reserve(total);
-    for (const auto& s : enc.segments) payload.insert(payload.end(), s.begin(), s.end());
-    // The smallest unsigned type that holds the payload length (readers accept any integer type, spec §3.6).
-    if (total <= 0xffffu) {
-      std::vector<std::uint16_t> index16(index.begin(), index.end());
-      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT16, {index16.size()}, index16.data(), 2));
-    } else if (total <= 0xffffffffu) {
-      std::vector<std::uint32_t> index32(index.begin(), index.end());
-      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT32, {index32.size()}, index32.data(), 4));
-    } else {
-      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT64, {index.size()}, index.data(), 8));
-    }
+    for (const auto& seg : enc.segments) payload.insert(payload.end(), seg.begin(), seg.end());
+    // Segment sizes in the smallest unsigned type that holds the largest (spec §3.6): usually uint8 or uint16,
+    // where offsets would need uint32 once the payload passes 64 KiB.
+    auto write_sizes = [&](auto zero, hid_t type) {
+      using T = decltype(zero);
+      std::vector<T> v(sizes.begin(), sizes.end());
+      return h5::write_numeric_dataset(c, "segment_sizes", type, {v.size()}, v.data(), sizeof(T));
+    };
+    if (largest <= 0xffu) MOCARC_TRY(write_sizes(std::uint8_t{}, H5T_NATIVE_UINT8));
+    else if (largest <= 0xffffu) MOCARC_TRY(write_sizes(std::uint16_t{}, H5T_NATIVE_UINT16));
+    else if (largest <= 0xffffffffu) MOCARC_TRY(write_sizes(std::uint32_t{}, H5T_NATIVE_UINT32));
+    else MOCARC_TRY(write_sizes(std::uint64_t{}, H5T_NATIVE_UINT64));
     MOCARC_TRY(write_payload(c, payload));
     {
       // The scheme's parameters are attributes of the payload they decode (spec §3.6).
