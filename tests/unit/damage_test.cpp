@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -119,6 +120,56 @@ TEST(Damage, TruncatedAndFlippedArchivesAreRejectedWithoutCrash) {
     b[at] = static_cast<char>(b[at] ^ (1u << (i % 8)) ^ (i % 3 == 0 ? 0xff : 0));
     return at;
   });
+}
+
+// The decoded-content sums (spec §8.2) see what a decoder regression would do that a plain sum and sum of
+// squares per channel could not: frames in another order, swapped axes. And the float32 error figures,
+// rounded up, still honour a bound that float32 cannot represent (0.05 mm).
+TEST(Damage, DecodedSumsCatchReorderedFramesAndSwappedAxes) {
+  test::TempDir dir;
+  auto rec = read_recording(test::sample("Eb015pi.c3d"));
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  const std::string path = dir.file("a.mocarc");
+  PackSettings s;
+  s.target = {TargetKind::max_abs_error, 0.05};
+  auto packed = pack_recording(*rec, path, s);
+  ASSERT_TRUE(packed.ok()) << packed.error().message;
+  auto r = ArchiveReader::open(path);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  for (const auto& c : r->check_all()) EXPECT_TRUE(c.ok) << c.part << " " << c.check << ": " << c.message;
+  auto d = r->decode();
+  ASSERT_TRUE(d.ok());
+  auto failing = [&](const Recording& x) {
+    std::vector<std::string> parts;
+    for (const auto& c : r->check_decoded(x))
+      if (!c.ok) parts.push_back(c.part);
+    return parts;
+  };
+  EXPECT_TRUE(failing(*d).empty());
+  // Two present frames of marker 0 exchanged (all axes): the plain sums of every channel are unchanged.
+  std::size_t f1 = d->n_frames, f2 = d->n_frames;
+  for (std::size_t f = 0; f < d->n_frames; ++f)
+    if (d->is_valid(f, 0)) {
+      if (f1 == d->n_frames) f1 = f;
+      else if (std::fabs(d->at(f, 0, 0) - d->at(f1, 0, 0)) > 1.0) { f2 = f; break; }
+    }
+  ASSERT_LT(f2, d->n_frames);
+  Recording swapped = *d;
+  for (int a = 0; a < 3; ++a) std::swap(swapped.at(f1, 0, a), swapped.at(f2, 0, a));
+  EXPECT_EQ(failing(swapped), std::vector<std::string>{"marker " + d->marker_names[0]});
+  // X and Y of marker 1 exchanged everywhere: its sum of squares over the marker is unchanged.
+  Recording axes = *d;
+  for (std::size_t f = 0; f < axes.n_frames; ++f) std::swap(axes.at(f, 1, 0), axes.at(f, 1, 1));
+  EXPECT_EQ(failing(axes), std::vector<std::string>{"marker " + d->marker_names[1]});
+  // A change of one coordinate by 1 mm.
+  Recording moved = *d;
+  const std::size_t m2 = moved.n_markers() > 2 ? 2 : 0;
+  for (std::size_t f = 0; f < moved.n_frames; ++f)
+    if (moved.is_valid(f, m2)) {
+      moved.at(f, m2, 2) += 1.0;
+      break;
+    }
+  EXPECT_EQ(failing(moved), std::vector<std::string>{"marker " + d->marker_names[m2]});
 }
 
 // A handful of the same through the CLI binary: exit 1 (or 3), one line, never a crash.
