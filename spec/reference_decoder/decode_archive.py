@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Reference decoder of a whole mocarc archive (spec/FORMAT.md §4, §8), h5py + numpy + zstandard only.
 
-    decode_archive.py ARCHIVE OUTPUT.csv [--check-fixity]
+    decode_archive.py ARCHIVE OUTPUT.csv [--check-fixity] [--attachments DIR]
 
 Opens the archive with h5py, checks format_name and the major version (spec §6, §7), reads the presence mask
 from /recording/gaps, the layout from /codec and /codec/params, decodes every segment with the scheme's
@@ -9,6 +9,8 @@ reference decoder (mocarc_dct.py or study_fft.py, beside this file) and writes m
 (spec/CSV.md): `frame,time,<name>_X,<name>_Y,<name>_Z,...`, a blank field for a missing sample, every value
 printed with repr() (shortest round trip). With --check-fixity it also recomputes every object's
 fixity_sha256 (spec §8.1) and the decoded-content sums (spec §8.2), and fails on a difference.
+With --attachments DIR it writes every attachment (spec §3.4) to DIR/<name>, after undoing its lane-delta
+transform and checking its SHA-256.
 Exit status: 0 ok, 1 damaged, 3 not a readable mocarc archive of major version 1.
 """
 import hashlib
@@ -102,6 +104,39 @@ def check_fixity(f):
     return [p for i, p in enumerate(paths) if table[i].astype(np.uint8).tobytes() != fixity_digest(f, p)]
 
 
+def undo_lane_delta(b, w, lanes):
+    """spec §3.4: byte planes, lanes, rows of per-lane differences of w-byte little-endian words -> the words."""
+    rows = len(b) // (w * lanes)
+    planes = np.frombuffer(b, dtype=np.uint8).reshape(w, lanes, rows).astype(np.uint64)
+    d = sum(planes[i] << np.uint64(8 * i) for i in range(w))              # [lanes, rows]
+    v = np.cumsum(d, axis=1, dtype=np.uint64) & np.uint64((1 << (8 * w)) - 1)  # wraps mod 2^64, then mod 2^(8w)
+    words = v.T.reshape(-1)                                                # row-major: [rows, lanes]
+    return np.stack([(words >> np.uint64(8 * i)) & np.uint64(0xFF) for i in range(w)], axis=1).astype(np.uint8).tobytes()
+
+
+def read_attachments(f):
+    """spec §3.4: one zstd frame of all attachments; yields (name, bytes, sha256 ok)."""
+    if "attachments" not in f:
+        return
+    import zstandard
+    d = f["attachments"]
+    names = [text(n) for n in d.attrs["names"]]
+    sizes = [int(n) for n in d.attrs["raw_sizes"]]
+    shas = np.asarray(d.attrs["raw_sha256"], dtype=np.uint8)
+    lanes = np.asarray(d.attrs["lane_delta"]) if "lane_delta" in d.attrs else np.zeros((len(names), 2), dtype=int)
+    raw = zstandard.ZstdDecompressor().decompressobj().decompress(d[()].tobytes())
+    if len(raw) != sum(sizes):
+        raise ValueError("the attachments frame does not decompress to the stored sizes")
+    at = 0
+    for i, name in enumerate(names):
+        b = raw[at:at + sizes[i]]
+        at += sizes[i]
+        w, l = int(lanes[i][0]), int(lanes[i][1])
+        if w:
+            b = undo_lane_delta(b, w, l)
+        yield name, b, hashlib.sha256(b).digest() == shas[i].tobytes()
+
+
 def main(argv):
     if len(argv) < 3:
         print(__doc__)
@@ -155,6 +190,15 @@ def main(argv):
             print("%s: unknown scheme %s" % (path, scheme), file=sys.stderr)
             return 3
     status = 0
+    if "--attachments" in argv:
+        folder = argv[argv.index("--attachments") + 1]
+        os.makedirs(folder, exist_ok=True)
+        for name, b, ok in read_attachments(f):
+            if not ok:
+                print("%s: attachment %s is damaged (its SHA-256 does not match)" % (path, name), file=sys.stderr)
+                status = 1
+            with open(os.path.join(folder, name), "wb") as fh:
+                fh.write(b)
     if "--check-fixity" in argv:
         bad = check_fixity(f)
         for p in bad:
@@ -176,7 +220,7 @@ def main(argv):
             if not (math.isfinite(s) and math.isfinite(sums[m]) and abs(s - sums[m]) <= 1e-9 * a):
                 print("%s: marker %s: decoded content differs" % (path, names[m]), file=sys.stderr)
                 bad.append(m)
-        status = 1 if bad else 0
+        status = 1 if bad or status else 0
     first = int(rec.attrs["first_frame"])
     with open(out, "w") as fh:
         fh.write("# rate_hz: %r\n# units: %s\n# first_frame: %d\n" % (rate, text(rec.attrs["units"]), first))

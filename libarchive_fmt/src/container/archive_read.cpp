@@ -32,12 +32,30 @@ struct ArchiveReader::Impl {
   std::vector<std::string> attachment_descriptions;
   std::vector<std::uint64_t> attachment_sizes;
   std::vector<std::string> attachment_sha256;  // lowercase hex
+  std::vector<std::pair<std::size_t, std::size_t>> attachment_lanes;  // (w, L) of the lane-delta transform, w = 0: none
   // Decompresses the attachments frame; one entry per attachment, each checked against its SHA-256.
   std::vector<Result<Attachment>> read_attachments() const;
   Result<Recording> decode(const DecodeSelection& selection, bool with_attachments) const;
 };
 
 namespace {
+
+// Undoes the lane-delta transform of spec §3.4 (the writer's lane_delta in archive_write.cpp).
+std::vector<std::uint8_t> undo_lane_delta(const std::vector<std::uint8_t>& in, std::size_t w, std::size_t lanes) {
+  const std::size_t rows = in.size() / (w * lanes);
+  std::vector<std::uint8_t> out(in.size());
+  for (std::size_t l = 0; l < lanes; ++l) {
+    std::uint64_t v = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      std::uint64_t d = 0;
+      for (std::size_t b = 0; b < w; ++b) d |= static_cast<std::uint64_t>(in[(b * lanes + l) * rows + r]) << (8 * b);
+      v += d;
+      std::uint8_t* p = out.data() + (r * lanes + l) * w;
+      for (std::size_t b = 0; b < w; ++b) p[b] = static_cast<std::uint8_t>(v >> (8 * b));
+    }
+  }
+  return out;
+}
 
 bool parse_version(const std::string& v, int* major, int* minor) {
   const auto dot = v.find('.');
@@ -183,6 +201,7 @@ std::vector<Result<Attachment>> ArchiveReader::Impl::read_attachments() const {
     a.description = attachment_descriptions[i];
     a.bytes.assign(bytes.begin() + static_cast<std::ptrdiff_t>(at), bytes.begin() + static_cast<std::ptrdiff_t>(at + attachment_sizes[i]));
     at += attachment_sizes[i];
+    if (attachment_lanes[i].first) a.bytes = undo_lane_delta(a.bytes, attachment_lanes[i].first, attachment_lanes[i].second);
     if (sha256_hex(a.bytes) != attachment_sha256[i])
       out.push_back(verification_error(path + ": attachment " + a.name + " is damaged (its SHA-256 does not match)"));
     else
@@ -349,6 +368,20 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
         h.push_back(hex[b & 15]);
       }
       impl->attachment_sha256.push_back(std::move(h));
+    }
+    impl->attachment_lanes.assign(n, {0, 0});
+    if (H5Aexists(d.get(), "lane_delta") > 0) {
+      std::vector<hsize_t> ldims;
+      auto lanes = need(h5::read_uint_array_attr(d.get(), "lane_delta", 2 * 10000, &ldims), "/attachments");
+      if (!lanes) return lanes.error();
+      if (ldims.size() != 2 || ldims[0] != n || ldims[1] != 2) return impl->fail("/attachments lane_delta is not [A, 2]");
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::uint64_t w = (*lanes)[2 * i], l = (*lanes)[2 * i + 1];
+        if (w == 0) continue;
+        if (w > 8 || l == 0 || l > 65535 || (*sizes)[i] % (w * l) != 0)
+          return impl->fail("/attachments lane_delta of " + (*names)[i] + " does not fit its size");
+        impl->attachment_lanes[i] = {static_cast<std::size_t>(w), static_cast<std::size_t>(l)};
+      }
     }
     S.attachment_names = std::move(*names);
     impl->attachment_descriptions = std::move(*descs);

@@ -176,12 +176,62 @@ Status write_events(hid_t rec_group, const std::vector<Event>& events) {
   return {};
 }
 
-// The attachments as stored (spec §3.4): one zstd frame of all their bytes, in the source's order.
+// The attachments as stored (spec §3.4): one zstd frame of all their bytes, in the source's order, each
+// attachment as is or through the lane-delta transform (w, L): w = 0 for "as is".
 struct StoredAttachments {
   std::vector<std::uint8_t> z;
+  std::vector<std::uint32_t> lanes;  // [A, 2]: (w, L) per attachment
 };
 
-Result<StoredAttachments> compress_attachments(const std::vector<Attachment>& attachments) {
+std::size_t zstd_size(const std::vector<std::uint8_t>& b, int level) {
+  std::vector<std::uint8_t> z(ZSTD_compressBound(b.size()));
+  const std::size_t n = ZSTD_compress(z.data(), z.size(), b.data(), b.size(), level);
+  return ZSTD_isError(n) ? SIZE_MAX : n;
+}
+
+// The lane-delta transform of spec §3.4: words of w bytes (little-endian) in rows of L lanes; each word minus
+// the one a row above it (mod 2^(8w)), then stored byte plane by byte plane, lane by lane, row by row.
+std::vector<std::uint8_t> lane_delta(const std::vector<std::uint8_t>& in, std::size_t w, std::size_t lanes) {
+  const std::size_t rows = in.size() / (w * lanes);
+  std::vector<std::uint8_t> out(in.size());
+  for (std::size_t l = 0; l < lanes; ++l) {
+    std::uint64_t prev = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      const std::uint8_t* p = in.data() + (r * lanes + l) * w;
+      std::uint64_t v = 0;
+      for (std::size_t b = 0; b < w; ++b) v |= static_cast<std::uint64_t>(p[b]) << (8 * b);
+      const std::uint64_t d = v - prev;
+      prev = v;
+      for (std::size_t b = 0; b < w; ++b) out[(b * lanes + l) * rows + r] = static_cast<std::uint8_t>(d >> (8 * b));
+    }
+  }
+  return out;
+}
+
+// The (w, L) worth trying for an attachment: C3D analog samples (lanes = analog channels) and 4th words
+// (lanes = points), whose columns change slowly; none for anything else or anything small.
+std::pair<std::size_t, std::size_t> lane_candidate(const Attachment& a, const Recording& rec) {
+  auto prop = [&](const char* k) -> std::string {
+    for (const auto& [key, v] : rec.properties)
+      if (key == k) return v;
+    return "";
+  };
+  if (a.bytes.size() < 65536) return {0, 0};
+  const std::string storage = prop("c3d.storage");
+  const std::size_t w = storage == "float" ? 4 : storage == "integer" ? 2 : 0;
+  std::size_t lanes = 0;
+  try {
+    if (a.name == "c3d.analog") lanes = std::stoul(prop("c3d.analog_used"));
+    if (a.name == "c3d.point_word4") lanes = std::stoul(prop("c3d.points"));
+  } catch (...) {
+    lanes = 0;
+  }
+  if (!w || !lanes || lanes > 65535 || a.bytes.size() % (w * lanes) != 0) return {0, 0};
+  return {w, lanes};
+}
+
+Result<StoredAttachments> compress_attachments(const Recording& rec) {
+  const std::vector<Attachment>& attachments = rec.attachments;
   StoredAttachments out;
   if (attachments.empty()) return out;
   std::vector<std::uint8_t> all;
@@ -189,7 +239,18 @@ Result<StoredAttachments> compress_attachments(const std::vector<Attachment>& at
   for (const Attachment& a : attachments) {
     if (a.name.empty() || !names.insert(a.name).second)
       return output_error("attachment name '" + a.name + "' is empty or repeated");
+    auto [w, lanes] = lane_candidate(a, rec);
+    if (w) {
+      // Kept only where it pays (judged at a fast zstd level: the final frame is level 19).
+      std::vector<std::uint8_t> t = lane_delta(a.bytes, w, lanes);
+      if (zstd_size(t, 3) < zstd_size(a.bytes, 3)) {
+        all.insert(all.end(), t.begin(), t.end());
+        out.lanes.insert(out.lanes.end(), {static_cast<std::uint32_t>(w), static_cast<std::uint32_t>(lanes)});
+        continue;
+      }
+    }
     all.insert(all.end(), a.bytes.begin(), a.bytes.end());
+    out.lanes.insert(out.lanes.end(), {0u, 0u});
   }
   out.z.resize(ZSTD_compressBound(all.size()));
   const std::size_t zn = ZSTD_compress(out.z.data(), out.z.size(), all.data(), all.size(), 19);
@@ -229,6 +290,9 @@ Status write_attachments(hid_t file, const std::vector<Attachment>& attachments,
   MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sizes", small ? H5T_STD_U32LE : H5T_STD_U64LE, {n},
                                        H5T_NATIVE_UINT64, sizes.data()));
   MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sha256", H5T_STD_U8LE, {n, 32}, H5T_NATIVE_UINT8, digests.data()));
+  // Only when some attachment is transformed (spec §3.4); its absence means every one is stored as is.
+  if (std::any_of(stored.lanes.begin(), stored.lanes.end(), [](std::uint32_t x) { return x != 0; }))
+    MOCARC_TRY(h5::write_uint_array_attr(d.get(), "lane_delta", H5T_STD_U16LE, {n, 2}, H5T_NATIVE_UINT32, stored.lanes.data()));
   return {};
 }
 
@@ -415,7 +479,7 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     H5Pset_small_data_block_size(fapl.get(), 256);
     return fapl;
   };
-  auto attachments = compress_attachments(rec.attachments);
+  auto attachments = compress_attachments(rec);
   if (!attachments) return Error{attachments.error().kind, path + ": " + attachments.error().message};
   // The most chunks any chunked dataset will have: the payload's, or a large attachment's, or the gaps'.
   hsize_t max_chunks = 0;

@@ -154,7 +154,11 @@ namespace {
 hsize_t rows_per_chunk(const std::vector<hsize_t>& dims, std::size_t elem_bytes) {
   hsize_t row_elems = 1;
   for (std::size_t i = 1; i < dims.size(); ++i) row_elems *= dims[i];
-  return std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (1u << 16) / std::max<hsize_t>(1, row_elems * elem_bytes)));
+  // At most 64 KiB a chunk, and all chunks nearly equal: HDF5 allocates the last chunk whole, so chunks of
+  // exactly 64 KiB would leave up to 64 KiB unused at the end of a large attachment (spec §3.1).
+  const hsize_t max_rows = std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (1u << 16) / std::max<hsize_t>(1, row_elems * elem_bytes)));
+  const hsize_t n_chunks = (dims[0] + max_rows - 1) / max_rows;
+  return std::max<hsize_t>(1, (dims[0] + n_chunks - 1) / n_chunks);
 }
 }  // namespace
 
