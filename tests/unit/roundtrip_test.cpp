@@ -102,3 +102,40 @@ TEST(RoundTrip, DefaultSchemeMeetsTheStudyErrorRate) {
 
 }  // namespace
 }  // namespace mocarc
+
+namespace mocarc {
+namespace {
+
+// The container's own bytes (spec/FORMAT.md §3.1): archive file minus coded payload, at 0.5 mm. Format 1.1
+// measured 4999 B for a 41-marker, 100-frame TRC and 7409 B for a 41-marker dance C3D with its attachments
+// (the 1.0 draft: 10942 and 15161); the limits leave room for small changes, not for a return of per-object
+// overhead. Vicon.c3d's 1.7 MB of float analog data go through the lane-delta transform (spec §3.4).
+TEST(RoundTrip, ContainerOverheadStaysSmall) {
+  MOCARC_REQUIRE_SHARED_DATA();
+  struct Want {
+    const char* file;
+    std::uint64_t max_overhead;
+  };
+  for (const Want& w : {Want{"btkdata/ballet_reduced.trc", 5600}, Want{"choreonet/mm_hez_03_1.c3d", 8000},
+                        Want{"ezc3d/Vicon.c3d", 560000}}) {
+    const std::string path = test::shared_data_dir() + "/" + w.file;
+    SCOPED_TRACE(path);
+    auto rec = read_recording(path);
+    ASSERT_TRUE(rec.ok()) << rec.error().message;
+    test::TempDir dir;
+    auto packed = pack_recording(*rec, dir.file("a.mocarc"), PackSettings{});
+    ASSERT_TRUE(packed.ok()) << packed.error().message;
+    auto r = ArchiveReader::open(dir.file("a.mocarc"));
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    const std::uint64_t overhead = r->summary().file_bytes - r->summary().payload_bytes;
+    EXPECT_LE(overhead, w.max_overhead) << "archive " << r->summary().file_bytes << " B, payload "
+                                        << r->summary().payload_bytes << " B";
+    auto d = r->decode();
+    ASSERT_TRUE(d.ok()) << d.error().message;
+    ASSERT_EQ(d->attachments.size(), rec->attachments.size());
+    for (std::size_t i = 0; i < d->attachments.size(); ++i) EXPECT_EQ(d->attachments[i].bytes, rec->attachments[i].bytes);
+  }
+}
+
+}  // namespace
+}  // namespace mocarc
