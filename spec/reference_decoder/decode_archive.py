@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Reference decoder of a whole mocarc archive (spec/FORMAT.md §4, §8), h5py + numpy + zstandard only.
 
-    decode_archive.py ARCHIVE OUTPUT.csv [--check-fixity]
+    decode_archive.py ARCHIVE OUTPUT.csv [--check-fixity] [--attachments DIR]
 
 Opens the archive with h5py, checks format_name and the major version (spec §6, §7), reads the presence mask
 from /recording/gaps, the layout from /codec and /codec/params, decodes every segment with the scheme's
@@ -9,6 +9,8 @@ reference decoder (mocarc_dct.py or study_fft.py, beside this file) and writes m
 (spec/CSV.md): `frame,time,<name>_X,<name>_Y,<name>_Z,...`, a blank field for a missing sample, every value
 printed with repr() (shortest round trip). With --check-fixity it also recomputes every object's
 fixity_sha256 (spec §8.1) and the decoded-content sums (spec §8.2), and fails on a difference.
+With --attachments DIR it writes every attachment (spec §3.4) to DIR/<name>, after undoing its lane-delta
+transform and checking its SHA-256.
 Exit status: 0 ok, 1 damaged, 3 not a readable mocarc archive of major version 1.
 """
 import hashlib
@@ -83,18 +85,56 @@ def fixity_digest(f, path):
             if isinstance(t, (h5py.h5t.TypeIntegerID, h5py.h5t.TypeFloatID)):
                 data = np.asarray(data).astype(np.asarray(data).dtype.newbyteorder("<"))
             h.update(np.ascontiguousarray(data).tobytes())
-    return h.hexdigest()
+    return h.digest()
 
 
 def check_fixity(f):
-    bad = []
+    """spec §8.1: the root attribute fixity_sha256 holds one 32-byte digest per object, objects sorted by path."""
     paths = ["/"]
     f.visit(lambda n: paths.append("/" + n))
-    for p in paths:
-        stored = f[p].attrs.get("fixity_sha256")
-        if stored is None or text(stored) != fixity_digest(f, p):
-            bad.append(p)
-    return bad
+    paths.sort(key=lambda p: p.encode())
+    table = f.attrs.get("fixity_sha256")
+    if table is None:
+        return ["/ (fixity_sha256 is missing)"]
+    table = np.asarray(table)
+    if table.dtype.kind not in "ui" or table.dtype.itemsize != 1 or table.ndim != 2 or table.shape[1] != 32:
+        return ["/ (fixity_sha256 is not a table of 32-byte digests)"]
+    if table.shape[0] != len(paths):
+        return ["/ (the archive holds %d objects, the digests cover %d)" % (len(paths), table.shape[0])]
+    return [p for i, p in enumerate(paths) if table[i].astype(np.uint8).tobytes() != fixity_digest(f, p)]
+
+
+def undo_lane_delta(b, w, lanes):
+    """spec §3.4: byte planes, lanes, rows of per-lane differences of w-byte little-endian words -> the words."""
+    rows = len(b) // (w * lanes)
+    planes = np.frombuffer(b, dtype=np.uint8).reshape(w, lanes, rows).astype(np.uint64)
+    d = sum(planes[i] << np.uint64(8 * i) for i in range(w))              # [lanes, rows]
+    v = np.cumsum(d, axis=1, dtype=np.uint64) & np.uint64((1 << (8 * w)) - 1)  # wraps mod 2^64, then mod 2^(8w)
+    words = v.T.reshape(-1)                                                # row-major: [rows, lanes]
+    return np.stack([(words >> np.uint64(8 * i)) & np.uint64(0xFF) for i in range(w)], axis=1).astype(np.uint8).tobytes()
+
+
+def read_attachments(f):
+    """spec §3.4: one zstd frame of all attachments; yields (name, bytes, sha256 ok)."""
+    if "attachments" not in f:
+        return
+    import zstandard
+    d = f["attachments"]
+    names = [text(n) for n in d.attrs["names"]]
+    sizes = [int(n) for n in d.attrs["raw_sizes"]]
+    shas = np.asarray(d.attrs["raw_sha256"], dtype=np.uint8)
+    lanes = np.asarray(d.attrs["lane_delta"]) if "lane_delta" in d.attrs else np.zeros((len(names), 2), dtype=int)
+    raw = zstandard.ZstdDecompressor().decompressobj().decompress(d[()].tobytes())
+    if len(raw) != sum(sizes):
+        raise ValueError("the attachments frame does not decompress to the stored sizes")
+    at = 0
+    for i, name in enumerate(names):
+        b = raw[at:at + sizes[i]]
+        at += sizes[i]
+        w, l = int(lanes[i][0]), int(lanes[i][1])
+        if w:
+            b = undo_lane_delta(b, w, l)
+        yield name, b, hashlib.sha256(b).digest() == shas[i].tobytes()
 
 
 def main(argv):
@@ -119,16 +159,18 @@ def main(argv):
     rate = float(rec.attrs["rate_hz"])
     names = [text(n) for n in rec["marker_names"][()]]
     present = np.ones((nf, nm), dtype=bool)
-    for m, f0, n in rec["gaps"][()].reshape(-1, 3):
+    gaps = rec["gaps"][()] if "gaps" in rec else np.zeros((0, 3), dtype=np.uint32)  # absent: nothing missing
+    for m, f0, n in gaps.reshape(-1, 3):
         present[f0:f0 + n, m] = False
     codec = f["codec"]
     scheme = text(codec.attrs["scheme"])
     L = int(codec.attrs["block_frames"])
-    K = int(codec.attrs["n_blocks"])
-    C = int(codec.attrs["n_channels"])
-    params = {k: (text(v) if isinstance(v, (bytes, np.bytes_, str)) else v.item()) for k, v in codec["params"].attrs.items()
+    K = -(-nf // L) if nf else 0  # spec §3.6: K = ceil(N / L), C = 3 M
+    C = 3 * nm
+    params = {k: (text(v) if isinstance(v, (bytes, np.bytes_, str)) else v.item()) for k, v in codec["payload"].attrs.items()
               if k != "fixity_sha256"}
-    index = codec["segment_index"][()]
+    sizes = codec["segment_sizes"][()].astype(np.uint64)  # spec §3.6: offsets are the running sums
+    index = np.concatenate([np.zeros(1, dtype=np.uint64), np.cumsum(sizes, dtype=np.uint64)])
     payload = codec["payload"][()].tobytes()
 
     def segment(c, b):
@@ -156,19 +198,37 @@ def main(argv):
             print("%s: unknown scheme %s" % (path, scheme), file=sys.stderr)
             return 3
     status = 0
+    if "--attachments" in argv:
+        folder = argv[argv.index("--attachments") + 1]
+        os.makedirs(folder, exist_ok=True)
+        for name, b, ok in read_attachments(f):
+            if not ok:
+                print("%s: attachment %s is damaged (its SHA-256 does not match)" % (path, name), file=sys.stderr)
+                status = 1
+            with open(os.path.join(folder, name), "wb") as fh:
+                fh.write(b)
     if "--check-fixity" in argv:
         bad = check_fixity(f)
         for p in bad:
             print("%s: %s: digest mismatch" % (path, p), file=sys.stderr)
-        sums = codec["decoded_sums"][()]
-        for c in range(C):
-            v = x[c][present[:, c // 3]]
-            s, q = float(np.sum(v)), float(np.sum(v * v))
-            big = max(abs(q), abs(sums[c, 1]))
-            if abs(s - sums[c, 0]) > 1e-9 * math.sqrt(len(v) * big) or abs(q - sums[c, 1]) > 1e-9 * big:
-                print("%s: marker %s: decoded content differs" % (path, names[c // 3]), file=sys.stderr)
-                bad.append(c)
-        status = 1 if bad else 0
+        table = codec["markers"][()]
+        sums = np.asarray(table["decoded_sum"], dtype=np.float64)
+        # spec §8.2: per marker, weight 1 + ((k * 40503) mod 65536) / 65536 of sample k = 3 f + axis
+        k = np.arange(3 * nf, dtype=np.uint64).reshape(nf, 3)
+        w = 1.0 + ((k * 40503) % 65536).astype(np.float64) / 65536.0
+        if sums.shape != (nm,):
+            print("%s: /codec/markers has the wrong shape" % path, file=sys.stderr)
+            bad.append("markers")
+            sums = np.full(nm, np.nan)
+        for m in range(nm):
+            keep = present[:, m]
+            v = x[3 * m:3 * m + 3, :].T[keep]  # [present frames, 3], frame order
+            wv = w[keep]
+            s, a = float(np.sum(wv * v)), float(np.sum(wv * np.abs(v)))
+            if not (math.isfinite(s) and math.isfinite(sums[m]) and abs(s - sums[m]) <= 1e-9 * a):
+                print("%s: marker %s: decoded content differs" % (path, names[m]), file=sys.stderr)
+                bad.append(m)
+        status = 1 if bad or status else 0
     first = int(rec.attrs["first_frame"])
     with open(out, "w") as fh:
         fh.write("# rate_hz: %r\n# units: %s\n# first_frame: %d\n" % (rate, text(rec.attrs["units"]), first))

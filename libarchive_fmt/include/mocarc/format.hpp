@@ -9,9 +9,9 @@ namespace mocarc::format {
 
 inline constexpr std::string_view kFormatName = "mocarc";
 inline constexpr int kVersionMajor = 1;  // an old reader must refuse a file of a newer major version
-inline constexpr int kVersionMinor = 0;  // a newer minor adds only parts an old reader may ignore
-inline constexpr std::string_view kVersion = "1.0";
-inline constexpr std::string_view kMinReaderVersion = "1.0";
+inline constexpr int kVersionMinor = 1;  // a newer minor adds only parts an old reader may ignore
+inline constexpr std::string_view kVersion = "1.1";
+inline constexpr std::string_view kMinReaderVersion = "1.1";
 inline constexpr std::string_view kSpecDate = "2026-12-14";
 
 // HDF5 paths (spec/FORMAT.md §3).
@@ -22,13 +22,11 @@ inline constexpr const char* kGaps = "/recording/gaps";
 inline constexpr const char* kProperties = "/recording/properties";
 inline constexpr const char* kEvents = "/recording/events";
 inline constexpr const char* kWarnings = "/recording/warnings";
-inline constexpr const char* kAttachmentsGroup = "/attachments";
+inline constexpr const char* kAttachments = "/attachments";
 inline constexpr const char* kCodecGroup = "/codec";
-inline constexpr const char* kCodecParamsGroup = "/codec/params";
-inline constexpr const char* kSegmentIndex = "/codec/segment_index";
+inline constexpr const char* kSegmentSizes = "/codec/segment_sizes";
 inline constexpr const char* kPayload = "/codec/payload";
-inline constexpr const char* kMaxAbsError = "/codec/max_abs_error_mm";
-inline constexpr const char* kErrorRate = "/codec/error_rate";
+inline constexpr const char* kMarkerTable = "/codec/markers";  // errors per axis and decoded-content sum
 
 // Limits a reader enforces before allocating (spec/FORMAT.md §6): a file that claims more is rejected.
 inline constexpr std::uint64_t kMaxMarkers = 1u << 20;

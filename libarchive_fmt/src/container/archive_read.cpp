@@ -23,16 +23,39 @@ struct ArchiveReader::Impl {
   h5::Handle payload;
   ArchiveSummary summary;
   const Scheme* scheme = nullptr;
-  std::vector<std::uint64_t> segment_index;
+  std::vector<std::uint64_t> segment_index;  // offsets: S + 1, from /codec/segment_sizes
   std::vector<std::uint8_t> valid;  // [f * n_markers + m]
 
   Error fail(const std::string& what) const { return input_error(path + ": " + what); }
   Result<std::vector<std::uint8_t>> read_segment(std::size_t channel, std::size_t block) const;
-  Result<Attachment> read_attachment(const std::string& name) const;
+  // The attachments table (spec §3.4), read by open().
+  std::vector<std::string> attachment_descriptions;
+  std::vector<std::uint64_t> attachment_sizes;
+  std::vector<std::string> attachment_sha256;  // lowercase hex
+  std::vector<std::pair<std::size_t, std::size_t>> attachment_lanes;  // (w, L) of the lane-delta transform, w = 0: none
+  // Decompresses the attachments frame; one entry per attachment, each checked against its SHA-256.
+  std::vector<Result<Attachment>> read_attachments() const;
   Result<Recording> decode(const DecodeSelection& selection, bool with_attachments) const;
 };
 
 namespace {
+
+// Undoes the lane-delta transform of spec §3.4 (the writer's lane_delta in archive_write.cpp).
+std::vector<std::uint8_t> undo_lane_delta(const std::vector<std::uint8_t>& in, std::size_t w, std::size_t lanes) {
+  const std::size_t rows = in.size() / (w * lanes);
+  std::vector<std::uint8_t> out(in.size());
+  for (std::size_t l = 0; l < lanes; ++l) {
+    std::uint64_t v = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      std::uint64_t d = 0;
+      for (std::size_t b = 0; b < w; ++b) d |= static_cast<std::uint64_t>(in[(b * lanes + l) * rows + r]) << (8 * b);
+      v += d;
+      std::uint8_t* p = out.data() + (r * lanes + l) * w;
+      for (std::size_t b = 0; b < w; ++b) p[b] = static_cast<std::uint8_t>(v >> (8 * b));
+    }
+  }
+  return out;
+}
 
 bool parse_version(const std::string& v, int* major, int* minor) {
   const auto dot = v.find('.');
@@ -46,6 +69,36 @@ bool parse_version(const std::string& v, int* major, int* minor) {
   } catch (...) {
     return false;
   }
+}
+
+// One column of /codec/markers (spec §3.6) as float64: `width` values per marker, n_markers rows.
+Result<std::vector<double>> read_marker_column(hid_t codec, const char* member, std::size_t width, std::size_t n_markers) {
+  h5::Handle d(H5Dopen2(codec, "markers", H5P_DEFAULT));
+  if (!d.valid()) return input_error("the dataset is missing");
+  auto dims = h5::dataset_dims(d.get());
+  if (!dims || dims->size() != 1 || (*dims)[0] != n_markers) return input_error("it does not have one row per marker");
+  h5::Handle ft(H5Dget_type(d.get()));
+  if (H5Tget_class(ft.get()) != H5T_COMPOUND) return input_error("it is not a table");
+  const int idx = H5Tget_member_index(ft.get(), member);
+  if (idx < 0) return input_error(std::string("it lacks the column ") + member);
+  h5::Handle col(H5Tget_member_type(ft.get(), static_cast<unsigned>(idx)));
+  const H5T_class_t cls = H5Tget_class(col.get());
+  bool ok = width == 1 ? cls == H5T_FLOAT : cls == H5T_ARRAY;
+  if (ok && width > 1) {
+    h5::Handle base(H5Tget_super(col.get()));
+    hsize_t n = 0;
+    ok = H5Tget_array_ndims(col.get()) == 1 && H5Tget_array_dims2(col.get(), &n) == 1 && n == width &&
+         H5Tget_class(base.get()) == H5T_FLOAT;
+  }
+  if (!ok) return input_error(std::string("its column ") + member + " is not " + std::to_string(width) + " real number(s)");
+  const hsize_t w = width;
+  h5::Handle mcol(width == 1 ? H5Tcopy(H5T_NATIVE_DOUBLE) : H5Tarray_create2(H5T_NATIVE_DOUBLE, 1, &w));
+  h5::Handle mt(H5Tcreate(H5T_COMPOUND, width * sizeof(double)));
+  H5Tinsert(mt.get(), member, 0, mcol.get());
+  std::vector<double> out(n_markers * width);
+  if (n_markers > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
+    return verification_error("it cannot be read: " + h5::error_stack_text());
+  return out;
 }
 
 Result<std::vector<Event>> read_events(hid_t rec_group) {
@@ -109,40 +162,52 @@ Result<std::vector<std::uint8_t>> ArchiveReader::Impl::read_segment(std::size_t 
   return bytes;
 }
 
-Result<Attachment> ArchiveReader::Impl::read_attachment(const std::string& name) const {
-  h5::Handle g(H5Gopen2(file.get(), format::kAttachmentsGroup, H5P_DEFAULT));
-  if (!g.valid()) return verification_error(path + ": /attachments cannot be opened");
-  auto z = h5::read_numeric_dataset<std::uint8_t>(g.get(), name.c_str(), H5T_NATIVE_UINT8, summary.file_bytes);
-  if (!z) return verification_error(path + ": attachment " + name + ": " + z.error().message);
-  h5::Handle d(H5Dopen2(g.get(), name.c_str(), H5P_DEFAULT));
-  auto raw_size = h5::read_int_attr(d.get(), "raw_size");
-  auto raw_sha = h5::read_string_attr(d.get(), "raw_sha256");
-  auto desc = h5::read_string_attr(d.get(), "description");
-  if (!raw_size || !raw_sha || *raw_size < 0)
-    return verification_error(path + ": attachment " + name + " lacks raw_size or raw_sha256");
-  // Never trust raw_size for an allocation: decompress as a stream into a buffer that grows with the output
-  // actually produced, and stop as soon as it exceeds raw_size.
-  Attachment a;
-  a.name = name;
-  a.description = desc ? *desc : "";
+std::vector<Result<Attachment>> ArchiveReader::Impl::read_attachments() const {
+  const std::vector<std::string>& names = summary.attachment_names;
+  std::vector<Result<Attachment>> out;
+  auto all_fail = [&](const std::string& why) {
+    out.clear();
+    for (const auto& name : names) out.push_back(verification_error(path + ": attachment " + name + ": " + why));
+    return out;
+  };
+  if (names.empty()) return out;
+  auto z = h5::read_numeric_dataset<std::uint8_t>(file.get(), format::kAttachments, H5T_NATIVE_UINT8, summary.file_bytes);
+  if (!z) return all_fail(z.error().message);
+  std::uint64_t want = 0;
+  for (std::uint64_t n : attachment_sizes) want += n;  // each at most 2^40 (checked by open), so no overflow
+  // Never trust the sizes for an allocation: decompress as a stream into a buffer that grows with the output
+  // actually produced, and stop as soon as it exceeds their sum.
+  std::vector<std::uint8_t> bytes;
   std::unique_ptr<ZSTD_DStream, std::size_t (*)(ZSTD_DStream*)> ds(ZSTD_createDStream(), ZSTD_freeDStream);
-  const std::uint64_t want = static_cast<std::uint64_t>(*raw_size);
   ZSTD_inBuffer in{z->data(), z->size(), 0};
   std::size_t last = 1;
   while (true) {
-    const std::size_t old = a.bytes.size();
+    const std::size_t old = bytes.size();
     const std::size_t grow = static_cast<std::size_t>(std::min<std::uint64_t>(want - std::min<std::uint64_t>(want, old), 1u << 20)) + 1;
-    a.bytes.resize(old + grow);
-    ZSTD_outBuffer out{a.bytes.data() + old, grow, 0};
-    last = ZSTD_decompressStream(ds.get(), &out, &in);
-    a.bytes.resize(old + out.pos);
-    if (ZSTD_isError(last) || a.bytes.size() > want) break;
-    if (last == 0) break;                                    // frame complete
-    if (in.pos == in.size && out.pos < grow) break;          // input exhausted mid-frame
+    bytes.resize(old + grow);
+    ZSTD_outBuffer o{bytes.data() + old, grow, 0};
+    last = ZSTD_decompressStream(ds.get(), &o, &in);
+    bytes.resize(old + o.pos);
+    if (ZSTD_isError(last) || bytes.size() > want) break;
+    if (last == 0) break;                                  // frame complete
+    if (in.pos == in.size && o.pos < grow) break;          // input exhausted mid-frame
   }
-  if (ZSTD_isError(last) || last != 0 || in.pos != in.size || a.bytes.size() != want || sha256_hex(a.bytes) != *raw_sha)
-    return verification_error(path + ": attachment " + name + " is damaged (its SHA-256 does not match)");
-  return a;
+  if (ZSTD_isError(last) || last != 0 || in.pos != in.size || bytes.size() != want)
+    return all_fail("damaged (the attachments frame does not decompress to the stored sizes)");
+  std::size_t at = 0;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    Attachment a;
+    a.name = names[i];
+    a.description = attachment_descriptions[i];
+    a.bytes.assign(bytes.begin() + static_cast<std::ptrdiff_t>(at), bytes.begin() + static_cast<std::ptrdiff_t>(at + attachment_sizes[i]));
+    at += attachment_sizes[i];
+    if (attachment_lanes[i].first) a.bytes = undo_lane_delta(a.bytes, attachment_lanes[i].first, attachment_lanes[i].second);
+    if (sha256_hex(a.bytes) != attachment_sha256[i])
+      out.push_back(verification_error(path + ": attachment " + a.name + " is damaged (its SHA-256 does not match)"));
+    else
+      out.push_back(std::move(a));
+  }
+  return out;
 }
 
 ArchiveReader::ArchiveReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -234,10 +299,14 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     if (names->size() != n_markers) return impl->fail("/recording/marker_names has " + std::to_string(names->size()) +
                                                       " names but n_markers is " + std::to_string(n_markers));
     S.marker_names = std::move(*names);
-    auto gaps = need(h5::read_numeric_dataset<std::uint32_t>(r, "gaps", H5T_NATIVE_UINT32, 3 * (S.n_frames * n_markers + 1)),
-                     "/recording/gaps");
+    // No gaps dataset: nothing is missing (spec §3.3).
+    const bool has_gaps = H5Lexists(r, "gaps", H5P_DEFAULT) > 0;
+    auto gaps = has_gaps ? need(h5::read_numeric_dataset<std::uint32_t>(r, "gaps", H5T_NATIVE_UINT32,
+                                                                         3 * (S.n_frames * n_markers + 1)),
+                                "/recording/gaps")
+                         : Result<std::vector<std::uint32_t>>(std::vector<std::uint32_t>{});
     if (!gaps) return gaps.error();
-    {
+    if (has_gaps) {
       h5::Handle gd(H5Dopen2(r, "gaps", H5P_DEFAULT));
       auto gdims = h5::dataset_dims(gd.get());
       if (!gdims || gdims->size() != 2 || (*gdims)[1] != 3) return impl->fail("/recording/gaps does not have the shape [G, 3]");
@@ -265,23 +334,58 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
       S.warnings.insert(S.warnings.begin(), w->begin(), w->end());
     }
   }
-  if (h5::exists(f, format::kAttachmentsGroup)) {
-    h5::Handle g(H5Gopen2(f, format::kAttachmentsGroup, H5P_DEFAULT));
-    H5G_info_t gi;
-    if (H5Gget_info(g.get(), &gi) < 0 || gi.nlinks > 10000) return impl->fail("/attachments cannot be listed");
-    std::vector<std::pair<std::int64_t, std::string>> order;
-    for (hsize_t i = 0; i < gi.nlinks; ++i) {
-      char name[1024];
-      if (H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT) < 0)
-        return impl->fail("/attachments cannot be listed");
-      h5::Handle d(H5Dopen2(g.get(), name, H5P_DEFAULT));
-      if (!d.valid()) return impl->fail(std::string("/attachments/") + name + " is not a dataset");
-      auto idx = h5::read_int_attr(d.get(), "index");
-      if (!idx) return impl->fail(std::string("/attachments/") + name + ": " + idx.error().message);
-      order.emplace_back(*idx, name);
+  if (h5::exists(f, format::kAttachments)) {
+    h5::Handle d(H5Dopen2(f, format::kAttachments, H5P_DEFAULT));
+    if (!d.valid()) return impl->fail("/attachments is not a dataset");
+    auto names = need(h5::read_string_array_attr(d.get(), "names", 10000), "/attachments");
+    auto joined = need(h5::read_string_attr(d.get(), "descriptions"), "/attachments");
+    if (!joined) return joined.error();
+    std::vector<std::string> lines;  // spec §3.4: one line per attachment, joined by line feeds
+    for (std::size_t at = 0;;) {
+      const std::size_t lf = joined->find('\n', at);
+      lines.push_back(joined->substr(at, lf == std::string::npos ? std::string::npos : lf - at));
+      if (lf == std::string::npos) break;
+      at = lf + 1;
     }
-    std::sort(order.begin(), order.end());
-    for (auto& [i, name] : order) S.attachment_names.push_back(std::move(name));
+    Result<std::vector<std::string>> descs(std::move(lines));
+    std::vector<hsize_t> sdims, ddims;
+    auto sizes = need(h5::read_uint_array_attr(d.get(), "raw_sizes", 10000, &sdims), "/attachments");
+    auto shas = need(h5::read_uint_array_attr(d.get(), "raw_sha256", 32 * 10000, &ddims), "/attachments");
+    if (!names) return names.error();
+    if (!descs) return descs.error();
+    if (!sizes) return sizes.error();
+    if (!shas) return shas.error();
+    const std::size_t n = names->size();
+    if (descs->size() != n || sizes->size() != n || sdims.size() != 1 || ddims.size() != 2 || ddims[0] != n || ddims[1] != 32)
+      return impl->fail("/attachments: names, descriptions, raw_sizes and raw_sha256 do not describe the same attachments");
+    static const char* hex = "0123456789abcdef";
+    for (std::size_t i = 0; i < n; ++i) {
+      if ((*sizes)[i] > (1ull << 40)) return impl->fail("/attachments: attachment " + (*names)[i] + " is implausibly large");
+      std::string h;
+      for (std::size_t k = 0; k < 32; ++k) {
+        const std::uint64_t b = (*shas)[i * 32 + k];
+        h.push_back(hex[(b >> 4) & 15]);
+        h.push_back(hex[b & 15]);
+      }
+      impl->attachment_sha256.push_back(std::move(h));
+    }
+    impl->attachment_lanes.assign(n, {0, 0});
+    if (H5Aexists(d.get(), "lane_delta") > 0) {
+      std::vector<hsize_t> ldims;
+      auto lanes = need(h5::read_uint_array_attr(d.get(), "lane_delta", 2 * 10000, &ldims), "/attachments");
+      if (!lanes) return lanes.error();
+      if (ldims.size() != 2 || ldims[0] != n || ldims[1] != 2) return impl->fail("/attachments lane_delta is not [A, 2]");
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::uint64_t w = (*lanes)[2 * i], l = (*lanes)[2 * i + 1];
+        if (w == 0) continue;
+        if (w > 8 || l == 0 || l > 65535 || (*sizes)[i] % (w * l) != 0)
+          return impl->fail("/attachments lane_delta of " + (*names)[i] + " does not fit its size");
+        impl->attachment_lanes[i] = {static_cast<std::size_t>(w), static_cast<std::size_t>(l)};
+      }
+    }
+    S.attachment_names = std::move(*names);
+    impl->attachment_descriptions = std::move(*descs);
+    impl->attachment_sizes = std::move(*sizes);
   }
   // Codec.
   if (!h5::exists(f, format::kCodecGroup)) return impl->fail("the /codec group is missing");
@@ -293,22 +397,14 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     L.scheme = *scheme;
     impl->scheme = find_scheme(L.scheme);
     if (!impl->scheme) return impl->fail("coded with scheme \"" + L.scheme + "\", which this reader does not know");
-    std::int64_t v[4];
-    const char* keys[4] = {"n_frames", "n_channels", "block_frames", "n_blocks"};
-    for (int i = 0; i < 4; ++i) {
-      auto x = need(h5::read_int_attr(c.get(), keys[i]), "/codec");
-      if (!x) return x.error();
-      if (*x < 0) return impl->fail(std::string("/codec ") + keys[i] + " is negative");
-      v[i] = *x;
-    }
-    L.n_frames = static_cast<std::size_t>(v[0]);
-    L.n_channels = static_cast<std::size_t>(v[1]);
-    L.block_frames = static_cast<std::size_t>(v[2]);
-    L.n_blocks = static_cast<std::size_t>(v[3]);
-    if (L.n_frames != S.n_frames || L.n_channels != 3 * S.marker_names.size())
-      return impl->fail("/codec does not match /recording (frames or channels differ)");
-    if (L.n_frames > 0 && (L.block_frames == 0 || L.n_blocks != (L.n_frames + L.block_frames - 1) / L.block_frames))
-      return impl->fail("/codec block_frames and n_blocks do not cover n_frames");
+    // N and C come from /recording, K = ceil(N / L) (spec §3.6).
+    auto bf = need(h5::read_int_attr(c.get(), "block_frames"), "/codec");
+    if (!bf) return bf.error();
+    if (*bf < 0 || (S.n_frames > 0 && *bf == 0)) return impl->fail("/codec block_frames is not a positive number");
+    L.n_frames = S.n_frames;
+    L.n_channels = 3 * S.marker_names.size();
+    L.block_frames = static_cast<std::size_t>(*bf);
+    L.n_blocks = L.n_frames == 0 ? 0 : (L.n_frames + L.block_frames - 1) / L.block_frames;
     if (static_cast<std::uint64_t>(L.n_channels) * L.n_blocks > format::kMaxSegments)
       return impl->fail("/codec has implausibly many segments");
     auto kind = need(h5::read_string_attr(c.get(), "target_kind"), "/codec");
@@ -319,9 +415,10 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     S.target.value = *tv;
     auto ck = h5::read_int_attr(c.get(), "coefficients_kept");
     S.coefficients_kept = ck ? static_cast<std::uint64_t>(*ck) : 0;
-    if (!h5::exists(f, format::kCodecParamsGroup)) return impl->fail("the /codec/params group is missing");
-    h5::Handle p(H5Gopen2(f, format::kCodecParamsGroup, H5P_DEFAULT));
-    auto attrs = need(h5::read_all_attrs(p.get(), fixity::kAttr), "/codec/params");
+    if (!h5::exists(f, format::kPayload)) return impl->fail("/codec/payload is missing");
+    h5::Handle p(H5Dopen2(f, format::kPayload, H5P_DEFAULT));
+    if (!p.valid()) return impl->fail("/codec/payload is not a dataset");
+    auto attrs = need(h5::read_all_attrs(p.get(), fixity::kAttr), "/codec/payload (scheme parameters)");
     if (!attrs) return attrs.error();
     for (auto& [k, a] : *attrs) {
       if (a.kind == h5::AttrValue::Kind::string) L.params.emplace_back(k, a.s);
@@ -329,11 +426,17 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
       else L.params.emplace_back(k, a.d);
     }
     const std::uint64_t n_segments = static_cast<std::uint64_t>(L.n_channels) * L.n_blocks;
-    auto index = need(h5::read_numeric_dataset<std::uint64_t>(c.get(), "segment_index", H5T_NATIVE_UINT64, n_segments + 1),
-                      "/codec/segment_index");
-    if (!index) return index.error();
-    if (index->size() != n_segments + 1) return impl->fail("/codec/segment_index has the wrong length");
-    impl->segment_index = std::move(*index);
+    auto sizes = need(h5::read_numeric_dataset<std::uint64_t>(c.get(), "segment_sizes", H5T_NATIVE_UINT64, n_segments),
+                      "/codec/segment_sizes");
+    if (!sizes) return sizes.error();
+    if (sizes->size() != n_segments) return impl->fail("/codec/segment_sizes has the wrong length");
+    // Offsets from the sizes; a sum past 2^62 cannot describe a payload (checked below against its length).
+    impl->segment_index.assign(1, 0);
+    for (std::uint64_t n : *sizes) {
+      if (n > (1ull << 62) || impl->segment_index.back() > (1ull << 62))
+        return impl->fail("/codec/segment_sizes does not describe /codec/payload");
+      impl->segment_index.push_back(impl->segment_index.back() + n);
+    }
     impl->payload = h5::Handle(H5Dopen2(c.get(), "payload", H5P_DEFAULT));
     if (!impl->payload.valid()) return impl->fail("/codec/payload is missing");
     auto pdims = h5::dataset_dims(impl->payload.get());
@@ -346,15 +449,13 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     std::error_code sec;
     const std::uint64_t fbytes = std::filesystem::file_size(path, sec);
     if (!sec && S.payload_bytes > fbytes) return impl->fail("/codec/payload claims more bytes than the file holds");
-    if (impl->segment_index.front() != 0 || impl->segment_index.back() != S.payload_bytes ||
-        !std::is_sorted(impl->segment_index.begin(), impl->segment_index.end()))
-      return impl->fail("/codec/segment_index does not describe /codec/payload");
+    if (impl->segment_index.back() != S.payload_bytes)
+      return impl->fail("/codec/segment_sizes does not add up to the length of /codec/payload");
     const std::size_t nm = S.marker_names.size();
-    auto maxe = need(h5::read_numeric_dataset<double>(c.get(), "max_abs_error_mm", H5T_NATIVE_DOUBLE, 3 * nm), "/codec");
-    auto rate = need(h5::read_numeric_dataset<double>(c.get(), "error_rate", H5T_NATIVE_DOUBLE, 3 * nm), "/codec");
+    auto maxe = need(read_marker_column(c.get(), "max_abs_error_mm", 3, nm), "/codec/markers");
+    auto rate = need(read_marker_column(c.get(), "error_rate", 3, nm), "/codec/markers");
     if (!maxe) return maxe.error();
     if (!rate) return rate.error();
-    if (maxe->size() != 3 * nm || rate->size() != 3 * nm) return impl->fail("/codec error tables have the wrong shape");
     S.errors.resize(nm);
     for (std::size_t m = 0; m < nm; ++m)
       for (int a = 0; a < 3; ++a) {
@@ -418,8 +519,7 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
   if (whole) {
     // Attachments describe the whole source file; a partial decode has no use for them (spec §5).
     if (with_attachments)
-      for (const auto& name : S.attachment_names) {
-        auto a = I.read_attachment(name);
+      for (auto& a : I.read_attachments()) {
         if (!a) return a.error();
         rec.attachments.push_back(std::move(*a));
       }
@@ -432,39 +532,35 @@ std::vector<IntegrityCheck> ArchiveReader::check_decoded(const Recording& decode
   const Impl& I = *impl_;
   const ArchiveSummary& S = I.summary;
   std::vector<IntegrityCheck> out;
-  const std::size_t nm = S.marker_names.size(), nc = 3 * nm;
-  auto sums = h5::read_numeric_dataset<double>(I.file.get(), fixity::kDecodedSums, H5T_NATIVE_DOUBLE, 2 * nc);
-  if (!sums || sums->size() != 2 * nc) {
+  const std::size_t nm = S.marker_names.size();
+  h5::Handle codec(H5Gopen2(I.file.get(), format::kCodecGroup, H5P_DEFAULT));
+  auto sums = codec.valid() ? read_marker_column(codec.get(), "decoded_sum", 1, nm)
+                            : Result<std::vector<double>>(input_error("/codec cannot be opened"));
+  if (!sums) {
     out.push_back({fixity::kDecodedSums, "decoded_sums", false,
-                   I.path + ": " + fixity::kDecodedSums + (sums ? " has the wrong shape" : " is missing or unreadable")});
+                   I.path + ": " + fixity::kDecodedSums + ": " + sums.error().message});
     return out;
   }
   if (decoded.n_markers() != nm || decoded.n_frames != S.n_frames) {
     out.push_back({fixity::kDecodedSums, "decoded_sums", false, I.path + ": the decoded recording is not whole"});
     return out;
   }
-  static const char* axes[3] = {"X", "Y", "Z"};
   bool all_ok = true;
   for (std::size_t m = 0; m < nm; ++m) {
-    std::string bad;
-    for (int a = 0; a < 3; ++a) {
-      double s = 0, q = 0;
-      std::uint64_t n = 0;
-      for (std::size_t f = 0; f < S.n_frames; ++f) {
-        if (!I.valid[f * nm + m]) continue;
-        const double x = decoded.at(f, m, a);
-        s += x;
-        q += x * x;
-        ++n;
+    double s = 0, w_abs = 0;
+    for (std::size_t f = 0; f < S.n_frames; ++f) {
+      if (!I.valid[f * nm + m]) continue;
+      for (int a = 0; a < 3; ++a) {
+        const double x = decoded.at(f, m, a), w = fixity::sum_weight(3 * static_cast<std::uint64_t>(f) + a);
+        s += w * x;
+        w_abs += w * std::fabs(x);
       }
-      const std::size_t c = 3 * m + static_cast<std::size_t>(a);
-      if (!fixity::sums_agree((*sums)[2 * c], (*sums)[2 * c + 1], s, q, n)) bad += std::string(bad.empty() ? "" : ",") + axes[a];
     }
-    if (!bad.empty()) {
+    if (!fixity::sums_agree((*sums)[m], s, w_abs)) {
       all_ok = false;
       out.push_back({"marker " + S.marker_names[m], "decoded_sums", false,
-                     I.path + ": marker " + std::to_string(m) + " (" + S.marker_names[m] + "): decoded content (" + bad +
-                         ") differs from the sums stored at pack time"});
+                     I.path + ": marker " + std::to_string(m) + " (" + S.marker_names[m] +
+                         "): decoded content differs from the sums stored at pack time"});
     }
   }
   if (all_ok) out.push_back({fixity::kDecodedSums, "decoded_sums", true, ""});
@@ -491,9 +587,11 @@ std::vector<IntegrityCheck> ArchiveReader::check_all() const {
       out.insert(out.end(), d.begin(), d.end());
     }
   }
-  for (const auto& name : S.attachment_names) {
-    auto a = I.read_attachment(name);
-    out.push_back({std::string(format::kAttachmentsGroup) + "/" + name, "raw_sha256", a.ok(), a ? "" : a.error().message});
+  {
+    auto attachments = I.read_attachments();
+    for (std::size_t i = 0; i < attachments.size(); ++i)
+      out.push_back({std::string(format::kAttachments) + " " + S.attachment_names[i], "raw_sha256", attachments[i].ok(),
+                     attachments[i] ? "" : attachments[i].error().message});
   }
   // The stored per-axis errors must honour the stored bound.
   double stored_mm = 0, stored_rate = 0;
@@ -503,7 +601,9 @@ std::vector<IntegrityCheck> ArchiveReader::check_all() const {
       stored_rate = std::max(stored_rate, e.error_rate[a]);
     }
   const bool abs = S.target.kind == TargetKind::max_abs_error;
-  const bool within = abs ? stored_mm <= S.target.value : stored_rate <= S.target.value;
+  // The tables are float32 rounded up (spec §3.6): compare with the bound rounded the same way.
+  const double bound = layout::round_up_float32(S.target.value);
+  const bool within = abs ? stored_mm <= bound : stored_rate <= bound;
   out.push_back({format::kCodecGroup, "bound", within, within ? "" : I.path + ": the stored errors exceed the stored bound"});
   return out;
 }

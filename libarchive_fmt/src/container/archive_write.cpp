@@ -2,11 +2,15 @@
 // recording's archive is dominated by its coefficients, not by HDF5 structure (spec §3.1).
 #include <zstd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <set>
+#include <string_view>
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -35,18 +39,36 @@ std::string now_utc_iso8601() {
   return buf;
 }
 
-h5::Handle group_creation_plist() {
-  // Track attribute creation order so metadata comes back in the order the user gave it.
+// Whether a group's attribute order is kept: only where the order means something (metadata and source
+// properties, spec §3.3, §3.5); tracking costs 2 bytes per attribute and a header message.
+enum class Order { kept, free };
+
+// What a scalar attribute of this name and value size costs in an object header, about (spec §3.1).
+std::size_t attr_bytes(std::string_view name, std::size_t value_bytes) { return name.size() + value_bytes + 32; }
+
+// Sizes a group's first object header for its links and for `attrs` bytes of attributes: what does not fit
+// goes to continuation blocks, each about 30 bytes of overhead (the root had five of them). HDF5 sizes the
+// header from the expected link count, so the attribute bytes are expressed as links of 16-byte names (27
+// bytes each); links stay compact (no dense-storage heap) however many are expected.
+void size_group_header(hid_t gcpl, std::size_t n_links, std::size_t attrs) {
+  H5Pset_link_phase_change(gcpl, 60000, 50000);
+  H5Pset_est_link_info(gcpl, static_cast<unsigned>(std::min<std::size_t>(n_links + (attrs + 39) / 40, 50000)), 16);
+}
+
+h5::Handle group_creation_plist(unsigned n_links, Order order, std::size_t attrs) {
   // Tracked but not indexed, and compact up to 256 attributes: they stay in the object header instead of
   // a dense-storage B-tree and heap (about 4 KiB saved per group).
   h5::Handle p = h5::object_create_plist(H5P_GROUP_CREATE);
-  H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED);
+  if (order == Order::kept) H5Pset_attr_creation_order(p.get(), H5P_CRT_ORDER_TRACKED);
   H5Pset_attr_phase_change(p.get(), 256, 200);
+  // The object header is sized for the links and attributes the group will hold (HDF5's default guesses 4
+  // links and no attributes), so that it needs neither unused space nor continuation blocks (spec §3.1).
+  size_group_header(p.get(), n_links, attrs);
   return p;
 }
 
-Result<h5::Handle> make_group(hid_t file, const char* path) {
-  h5::Handle gcpl = group_creation_plist();
+Result<h5::Handle> make_group(hid_t file, const char* path, unsigned n_links, Order order, std::size_t attrs) {
+  h5::Handle gcpl = group_creation_plist(n_links, order, attrs);
   h5::Handle g(H5Gcreate2(file, path, H5P_DEFAULT, gcpl.get(), H5P_DEFAULT));
   if (!g.valid()) return output_error(std::string("cannot create group ") + path + ": " + h5::error_stack_text());
   return g;
@@ -54,6 +76,7 @@ Result<h5::Handle> make_group(hid_t file, const char* path) {
 
 Status write_params(hid_t group, const Params& params) {
   for (const auto& [key, value] : params) {
+    if (key.empty() || key == "fixity_sha256") return output_error("scheme parameter '" + key + "' cannot be stored");
     Status st;
     if (const auto* i = std::get_if<std::int64_t>(&value)) st = h5::write_int_attr(group, key.c_str(), *i);
     else if (const auto* d = std::get_if<double>(&value)) st = h5::write_double_attr(group, key.c_str(), *d);
@@ -76,6 +99,46 @@ Status write_payload(hid_t codec, const std::vector<std::uint8_t>& payload) {
   h5::Handle d(H5Dcreate2(codec, "payload", H5T_NATIVE_UINT8, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
   if (!d.valid() || (n > 0 && H5Dwrite(d.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, payload.data()) < 0))
     return output_error("cannot write the coefficient payload: " + h5::error_stack_text());
+  return {};
+}
+
+// /codec/markers (spec §3.6): per marker, the measured errors per axis as float32 rounded up (seven significant
+// digits, never below the measured figure) and the decoded-content sum (§8.2). One table, not three datasets:
+// each dataset costs about 130 bytes of headers.
+Status write_marker_table(hid_t codec, const EncodedSet& enc, const std::vector<double>& sums, double mm_per_unit) {
+  struct Row {
+    float max_abs_error_mm[3];
+    float error_rate[3];
+    double decoded_sum;
+  };
+  static_assert(sizeof(Row) == 32);
+  const std::size_t nm = sums.size();
+  std::vector<Row> rows(nm);
+  for (std::size_t m = 0; m < nm; ++m) {
+    for (std::size_t a = 0; a < 3; ++a) {
+      rows[m].max_abs_error_mm[a] = static_cast<float>(layout::round_up_float32(enc.max_abs_error[3 * m + a] * mm_per_unit));
+      rows[m].error_rate[a] = static_cast<float>(layout::round_up_float32(enc.error_rate[3 * m + a]));
+    }
+    rows[m].decoded_sum = sums[m];
+  }
+  const hsize_t three = 3;
+  h5::Handle f3(H5Tarray_create2(H5T_IEEE_F32LE, 1, &three));
+  h5::Handle ft(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
+  H5Tinsert(ft.get(), "max_abs_error_mm", offsetof(Row, max_abs_error_mm), f3.get());
+  H5Tinsert(ft.get(), "error_rate", offsetof(Row, error_rate), f3.get());
+  H5Tinsert(ft.get(), "decoded_sum", offsetof(Row, decoded_sum), H5T_IEEE_F64LE);
+  h5::Handle m3(H5Tarray_create2(H5T_NATIVE_FLOAT, 1, &three));
+  h5::Handle mt(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
+  H5Tinsert(mt.get(), "max_abs_error_mm", offsetof(Row, max_abs_error_mm), m3.get());
+  H5Tinsert(mt.get(), "error_rate", offsetof(Row, error_rate), m3.get());
+  H5Tinsert(mt.get(), "decoded_sum", offsetof(Row, decoded_sum), H5T_NATIVE_DOUBLE);
+  const hsize_t n = nm;
+  h5::Handle space(H5Screate_simple(1, &n, nullptr));
+  h5::Handle dcpl = h5::object_create_plist(H5P_DATASET_CREATE);
+  if (n > 0 && n * sizeof(Row) < 32768) H5Pset_layout(dcpl.get(), H5D_COMPACT);
+  h5::Handle d(H5Dcreate2(codec, "markers", ft.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
+  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, rows.data()) < 0))
+    return output_error("cannot write /codec/markers: " + h5::error_stack_text());
   return {};
 }
 
@@ -113,31 +176,128 @@ Status write_events(hid_t rec_group, const std::vector<Event>& events) {
   return {};
 }
 
-Status write_attachments(hid_t file, const std::vector<Attachment>& attachments) {
-  if (attachments.empty()) return {};
-  auto g = make_group(file, format::kAttachmentsGroup);
-  if (!g) return g.error();
-  for (std::size_t idx = 0; idx < attachments.size(); ++idx) {
-    const Attachment& a = attachments[idx];
-    if (a.name.empty() || a.name.find('/') != std::string::npos || a.name == "." )
-      return output_error("attachment name '" + a.name + "' cannot be stored");
-    std::vector<std::uint8_t> z(ZSTD_compressBound(a.bytes.size()));
-    const std::size_t zn = ZSTD_compress(z.data(), z.size(), a.bytes.data(), a.bytes.size(), 19);
-    if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on attachment ") + a.name + ": " + ZSTD_getErrorName(zn));
-    z.resize(zn);
-    const std::string path = a.name;
-    MOCARC_TRY(h5::write_numeric_dataset(g->get(), path.c_str(), H5T_NATIVE_UINT8, {z.size()}, z.data(), 1));
-    h5::Handle d(H5Dopen2(g->get(), path.c_str(), H5P_DEFAULT));
-    MOCARC_TRY(h5::write_uint_attr(d.get(), "index", idx));  // the source's order (spec §3.4)
-    MOCARC_TRY(h5::write_string_attr(d.get(), "description", a.description));
-    MOCARC_TRY(h5::write_string_attr(d.get(), "encoding", "zstd"));
-    MOCARC_TRY(h5::write_uint_attr(d.get(), "raw_size", a.bytes.size()));
-    MOCARC_TRY(h5::write_string_attr(d.get(), "raw_sha256", sha256_hex(a.bytes)));
+// The attachments as stored (spec §3.4): one zstd frame of all their bytes, in the source's order, each
+// attachment as is or through the lane-delta transform (w, L): w = 0 for "as is".
+struct StoredAttachments {
+  std::vector<std::uint8_t> z;
+  std::vector<std::uint32_t> lanes;  // [A, 2]: (w, L) per attachment
+};
+
+std::size_t zstd_size(const std::vector<std::uint8_t>& b, int level) {
+  std::vector<std::uint8_t> z(ZSTD_compressBound(b.size()));
+  const std::size_t n = ZSTD_compress(z.data(), z.size(), b.data(), b.size(), level);
+  return ZSTD_isError(n) ? SIZE_MAX : n;
+}
+
+// The lane-delta transform of spec §3.4: words of w bytes (little-endian) in rows of L lanes; each word minus
+// the one a row above it (mod 2^(8w)), then stored byte plane by byte plane, lane by lane, row by row.
+std::vector<std::uint8_t> lane_delta(const std::vector<std::uint8_t>& in, std::size_t w, std::size_t lanes) {
+  const std::size_t rows = in.size() / (w * lanes);
+  std::vector<std::uint8_t> out(in.size());
+  for (std::size_t l = 0; l < lanes; ++l) {
+    std::uint64_t prev = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      const std::uint8_t* p = in.data() + (r * lanes + l) * w;
+      std::uint64_t v = 0;
+      for (std::size_t b = 0; b < w; ++b) v |= static_cast<std::uint64_t>(p[b]) << (8 * b);
+      const std::uint64_t d = v - prev;
+      prev = v;
+      for (std::size_t b = 0; b < w; ++b) out[(b * lanes + l) * rows + r] = static_cast<std::uint8_t>(d >> (8 * b));
+    }
   }
+  return out;
+}
+
+// The (w, L) worth trying for an attachment: C3D analog samples (lanes = analog channels) and 4th words
+// (lanes = points), whose columns change slowly; none for anything else or anything small.
+std::pair<std::size_t, std::size_t> lane_candidate(const Attachment& a, const Recording& rec) {
+  auto prop = [&](const char* k) -> std::string {
+    for (const auto& [key, v] : rec.properties)
+      if (key == k) return v;
+    return "";
+  };
+  if (a.bytes.size() < 65536) return {0, 0};
+  const std::string storage = prop("c3d.storage");
+  const std::size_t w = storage == "float" ? 4 : storage == "integer" ? 2 : 0;
+  std::size_t lanes = 0;
+  try {
+    if (a.name == "c3d.analog") lanes = std::stoul(prop("c3d.analog_used"));
+    if (a.name == "c3d.point_word4") lanes = std::stoul(prop("c3d.points"));
+  } catch (...) {
+    lanes = 0;
+  }
+  if (!w || !lanes || lanes > 65535 || a.bytes.size() % (w * lanes) != 0) return {0, 0};
+  return {w, lanes};
+}
+
+Result<StoredAttachments> compress_attachments(const Recording& rec) {
+  const std::vector<Attachment>& attachments = rec.attachments;
+  StoredAttachments out;
+  if (attachments.empty()) return out;
+  std::vector<std::uint8_t> all;
+  std::set<std::string> names;
+  for (const Attachment& a : attachments) {
+    if (a.name.empty() || !names.insert(a.name).second)
+      return output_error("attachment name '" + a.name + "' is empty or repeated");
+    auto [w, lanes] = lane_candidate(a, rec);
+    if (w) {
+      // Kept only where it pays (judged at a fast zstd level: the final frame is level 19).
+      std::vector<std::uint8_t> t = lane_delta(a.bytes, w, lanes);
+      if (zstd_size(t, 3) < zstd_size(a.bytes, 3)) {
+        all.insert(all.end(), t.begin(), t.end());
+        out.lanes.insert(out.lanes.end(), {static_cast<std::uint32_t>(w), static_cast<std::uint32_t>(lanes)});
+        continue;
+      }
+    }
+    all.insert(all.end(), a.bytes.begin(), a.bytes.end());
+    out.lanes.insert(out.lanes.end(), {0u, 0u});
+  }
+  out.z.resize(ZSTD_compressBound(all.size()));
+  const std::size_t zn = ZSTD_compress(out.z.data(), out.z.size(), all.data(), all.size(), 19);
+  if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on the attachments: ") + ZSTD_getErrorName(zn));
+  out.z.resize(zn);
+  return out;
+}
+
+Status write_attachments(hid_t file, const std::vector<Attachment>& attachments, const StoredAttachments& stored) {
+  if (attachments.empty()) return {};
+  std::vector<std::string> names;
+  std::string descriptions;
+  std::vector<std::uint64_t> sizes;
+  std::vector<std::uint8_t> digests;
+  std::size_t table_bytes = 0;
+  for (const Attachment& a : attachments) {
+    names.push_back(a.name);
+    if (a.description.find('\n') != std::string::npos)
+      return output_error("the description of attachment " + a.name + " is not one line");
+    descriptions += (names.size() > 1 ? "\n" : "") + a.description;
+    sizes.push_back(a.bytes.size());
+    const std::string hex = sha256_hex(a.bytes);  // 64 lowercase hex digits -> 32 bytes
+    for (std::size_t i = 0; i + 1 < hex.size(); i += 2)
+      digests.push_back(static_cast<std::uint8_t>(std::stoi(hex.substr(i, 2), nullptr, 16)));
+    table_bytes += a.name.size() + a.description.size() + 42;
+  }
+  // Attributes live in the object header, whose messages HDF5 limits to 64 KiB.
+  if (table_bytes > 16384) return output_error("too many attachments, or descriptions too long, to be stored");
+  MOCARC_TRY(h5::write_numeric_dataset(file, format::kAttachments, H5T_NATIVE_UINT8, {stored.z.size()}, stored.z.data(), 1));
+  h5::Handle d(H5Dopen2(file, format::kAttachments, H5P_DEFAULT));
+  const hsize_t n = attachments.size();
+  MOCARC_TRY(h5::write_string_array_attr(d.get(), "names", names));
+  // One text, the descriptions joined by line feeds: an array of fixed-length texts would pad every one to the
+  // longest (spec §3.4).
+  MOCARC_TRY(h5::write_string_attr(d.get(), "descriptions", descriptions));
+  const bool small = std::all_of(sizes.begin(), sizes.end(), [](std::uint64_t x) { return x <= 0xffffffffu; });
+  MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sizes", small ? H5T_STD_U32LE : H5T_STD_U64LE, {n},
+                                       H5T_NATIVE_UINT64, sizes.data()));
+  MOCARC_TRY(h5::write_uint_array_attr(d.get(), "raw_sha256", H5T_STD_U8LE, {n, 32}, H5T_NATIVE_UINT8, digests.data()));
+  // Only when some attachment is transformed (spec §3.4); its absence means every one is stored as is.
+  if (std::any_of(stored.lanes.begin(), stored.lanes.end(), [](std::uint32_t x) { return x != 0; }))
+    MOCARC_TRY(h5::write_uint_array_attr(d.get(), "lane_delta", H5T_STD_U16LE, {n, 2}, H5T_NATIVE_UINT32, stored.lanes.data()));
   return {};
 }
 
-Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info) {
+Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const ArchiveWriteInfo& info,
+                 const StoredAttachments& attachments) {
   const EncodedLayout& L = enc.layout;
   const double mm_per_unit = millimetres_per_unit(rec.units);
   // Root: what this file is (spec §3.2).
@@ -152,13 +312,10 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_string_attr(root.get(), "created", info.created_utc.empty() ? now_utc_iso8601() : info.created_utc));
     MOCARC_TRY(h5::write_string_attr(root.get(), "hdf5_version",
                                      std::to_string(maj) + "." + std::to_string(min) + "." + std::to_string(rel)));
-    MOCARC_TRY(h5::write_string_attr(root.get(), "spec",
-                                     "mocarc archive format " + std::string(format::kVersion) + " (" +
-                                         std::string(format::kSpecDate) + "), spec/FORMAT.md"));
   }
-  // Descriptive metadata, in the order given.
-  {
-    auto g = make_group(file, format::kMetadataGroup);
+  // Descriptive metadata, in the order given; no group when there is none (spec §3.5).
+  if (!info.metadata.empty()) {
+    auto g = make_group(file, format::kMetadataGroup, 0, Order::kept, 0);  // as /recording/properties
     if (!g) return g.error();
     for (const auto& [k, v] : info.metadata) {
       if (k.empty() || k.find('/') != std::string::npos) return usage_error("metadata key '" + k + "' is not allowed");
@@ -167,7 +324,14 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
   }
   // The recording: everything but the coordinates, exactly.
   {
-    auto g = make_group(file, format::kRecordingGroup);
+    auto g = make_group(file, format::kRecordingGroup,
+                        1 + !layout::gap_intervals(rec).empty() + !rec.properties.empty() +
+                            !rec.events.empty() + !rec.warnings.empty(),
+                        Order::free,
+                        5 * attr_bytes("source_size_bytes", 20) + attr_bytes("units", rec.units.size()) +
+                            attr_bytes("source_file_name", rec.source.file_name.size()) +
+                            attr_bytes("source_format", rec.source.format.size()) +
+                            attr_bytes("source_sha256", rec.source.sha256.size()));
     if (!g) return g.error();
     const hid_t r = g->get();
     MOCARC_TRY(h5::write_double_attr(r, "rate_hz", rec.rate_hz));
@@ -180,11 +344,14 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(h5::write_string_attr(r, "source_sha256", rec.source.sha256));
     MOCARC_TRY(h5::write_uint_attr(r, "source_size_bytes", rec.source.size_bytes));
     MOCARC_TRY(h5::write_string_dataset(r, "marker_names", rec.marker_names));
+    // No gaps dataset when nothing is missing (spec §3.3).
     const std::vector<std::uint32_t> gaps = layout::gap_intervals(rec);
-    MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
+    if (!gaps.empty())
+      MOCARC_TRY(h5::write_numeric_dataset(r, "gaps", H5T_NATIVE_UINT32, {gaps.size() / 3, 3}, gaps.data(), 4));
     if (!rec.properties.empty()) {
       // One text attribute per property, in order: each only as long as its value (spec §3.3).
-      auto pg = make_group(file, format::kProperties);
+      // No reservation: a group of many attributes grows with few continuation blocks anyway (measured).
+      auto pg = make_group(file, format::kProperties, 0, Order::kept, 0);
       if (!pg) return pg.error();
       for (const auto& [k, v] : rec.properties) {
         if (k.empty() || H5Aexists(pg->get(), k.c_str()) > 0)
@@ -195,52 +362,53 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     MOCARC_TRY(write_events(r, rec.events));
     if (!rec.warnings.empty()) MOCARC_TRY(h5::write_string_dataset(r, "warnings", rec.warnings));
   }
-  MOCARC_TRY(write_attachments(file, rec.attachments));
+  MOCARC_TRY(write_attachments(file, rec.attachments, attachments));
   // The coded coordinates.
   {
-    auto g = make_group(file, format::kCodecGroup);
+    auto g = make_group(file, format::kCodecGroup, 3, Order::free,
+                        attr_bytes("scheme", L.scheme.size()) + attr_bytes("target_kind", 16) + 3 * attr_bytes("coefficients_kept", 20));
     if (!g) return g.error();
     const hid_t c = g->get();
     MOCARC_TRY(h5::write_string_attr(c, "scheme", L.scheme));
-    MOCARC_TRY(h5::write_uint_attr(c, "n_frames", L.n_frames));
-    MOCARC_TRY(h5::write_uint_attr(c, "n_channels", L.n_channels));
+    // N and C are /recording's, K = ceil(N / L): not repeated here (spec §3.6).
     MOCARC_TRY(h5::write_uint_attr(c, "block_frames", L.block_frames));
-    MOCARC_TRY(h5::write_uint_attr(c, "n_blocks", L.n_blocks));
     MOCARC_TRY(h5::write_string_attr(c, "target_kind", layout::target_kind_name(info.target.kind)));
     MOCARC_TRY(h5::write_double_attr(c, "target_value", info.target.value));
     MOCARC_TRY(h5::write_uint_attr(c, "coefficients_kept", enc.coefficients_kept));
-    auto p = make_group(file, format::kCodecParamsGroup);
-    if (!p) return p.error();
-    MOCARC_TRY(write_params(p->get(), L.params));
-    std::vector<std::uint64_t> index(enc.segments.size() + 1, 0);
-    std::uint64_t total = 0;
-    for (std::size_t i = 0; i < enc.segments.size(); ++i) {
-      index[i] = total;
-      total += enc.segments[i].size();
+    std::vector<std::uint64_t> sizes;
+    std::uint64_t total = 0, largest = 0;
+    for (const auto& seg : enc.segments) {
+      sizes.push_back(seg.size());
+      total += seg.size();
+      largest = std::max<std::uint64_t>(largest, seg.size());
     }
-    index.back() = total;
     std::vector<std::uint8_t> payload;
     payload.reserve(total);
-    for (const auto& s : enc.segments) payload.insert(payload.end(), s.begin(), s.end());
-    if (total <= 0xffffffffu) {
-      // uint32 when the payload allows it: half the index bytes (readers accept any integer type, spec §1).
-      std::vector<std::uint32_t> index32(index.begin(), index.end());
-      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT32, {index32.size()}, index32.data(), 4));
-    } else {
-      MOCARC_TRY(h5::write_numeric_dataset(c, "segment_index", H5T_NATIVE_UINT64, {index.size()}, index.data(), 8));
-    }
+    for (const auto& seg : enc.segments) payload.insert(payload.end(), seg.begin(), seg.end());
+    // Segment sizes in the smallest unsigned type that holds the largest (spec §3.6): usually uint8 or uint16,
+    // where offsets would need uint32 once the payload passes 64 KiB.
+    auto write_sizes = [&](auto zero, hid_t type) {
+      using T = decltype(zero);
+      std::vector<T> v(sizes.begin(), sizes.end());
+      return h5::write_numeric_dataset(c, "segment_sizes", type, {v.size()}, v.data(), sizeof(T));
+    };
+    if (largest <= 0xffu) MOCARC_TRY(write_sizes(std::uint8_t{}, H5T_NATIVE_UINT8));
+    else if (largest <= 0xffffu) MOCARC_TRY(write_sizes(std::uint16_t{}, H5T_NATIVE_UINT16));
+    else if (largest <= 0xffffffffu) MOCARC_TRY(write_sizes(std::uint32_t{}, H5T_NATIVE_UINT32));
+    else MOCARC_TRY(write_sizes(std::uint64_t{}, H5T_NATIVE_UINT64));
     MOCARC_TRY(write_payload(c, payload));
-    std::vector<double> err_mm(enc.max_abs_error.size());
-    for (std::size_t i = 0; i < err_mm.size(); ++i) err_mm[i] = enc.max_abs_error[i] * mm_per_unit;
-    MOCARC_TRY(h5::write_numeric_dataset(c, "max_abs_error_mm", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, err_mm.data(), 8));
-    MOCARC_TRY(h5::write_numeric_dataset(c, "error_rate", H5T_NATIVE_DOUBLE, {rec.n_markers(), 3}, enc.error_rate.data(), 8));
+    {
+      // The scheme's parameters are attributes of the payload they decode (spec §3.6).
+      h5::Handle pd(H5Dopen2(c, "payload", H5P_DEFAULT));
+      MOCARC_TRY(write_params(pd.get(), L.params));
+    }
     // The decoded-content sums (spec §8.2), FLAC's MD5 of the decoded audio made robust to last-bit rounding.
     const Scheme* scheme = find_scheme(L.scheme);
     if (!scheme) return output_error("unknown scheme " + L.scheme);
     auto decoded = decode_all(*scheme, enc);
     if (!decoded) return output_error("the encoded set cannot be decoded: " + decoded.error().message);
     const std::vector<double> sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
-    MOCARC_TRY(h5::write_numeric_dataset(c, "decoded_sums", H5T_NATIVE_DOUBLE, {L.n_channels, 2}, sums.data(), 8));
+    MOCARC_TRY(write_marker_table(c, enc, sums, mm_per_unit));
   }
   return {};
 }
@@ -311,18 +479,38 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     H5Pset_small_data_block_size(fapl.get(), 256);
     return fapl;
   };
+  auto attachments = compress_attachments(rec);
+  if (!attachments) return Error{attachments.error().kind, path + ": " + attachments.error().message};
+  // The most chunks any chunked dataset will have: the payload's, or a large attachment's, or the gaps'.
+  hsize_t max_chunks = 0;
+  {
+    std::uint64_t payload = 0;
+    for (const auto& seg : enc.segments) payload += seg.size();
+    max_chunks = std::max<hsize_t>(1, (payload + format::kPayloadChunkBytes - 1) / format::kPayloadChunkBytes);
+    max_chunks = std::max(max_chunks, h5::numeric_chunks({attachments->z.size()}, 1));
+    const std::size_t gap_rows = layout::gap_intervals(rec).size() / 3;
+    max_chunks = std::max(max_chunks, h5::numeric_chunks({gap_rows, 3}, 4));
+  }
   Status st;
   std::vector<std::uint8_t> image;
   {
     h5::Handle fapl = make_fapl();
     h5::Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
     H5Pset_attr_phase_change(fcpl.get(), 256, 200);  // root attributes stay in its object header
-    // Chunk-index B-tree nodes of 2k entries: the default k = 32 costs 2 KiB per chunked dataset, which would
-    // dominate a short recording's archive (spec §3.1).
-    H5Pset_istore_k(fcpl.get(), 4);
+    // The root holds at most four objects, six short attributes and the fixity table (spec §3.2, §8.1).
+    {
+      std::size_t objects = 2 + 4 + !info.metadata.empty() + !rec.attachments.empty() + !rec.properties.empty() +
+                            !layout::gap_intervals(rec).empty() + !rec.events.empty() + !rec.warnings.empty();
+      size_group_header(fcpl.get(), 4, 6 * attr_bytes("min_reader_version", 24) + attr_bytes("fixity_sha256", 32 * objects + 16));
+    }
+    // Chunk-index B-tree nodes hold 2k entries and cost about 48 + 64 k bytes whether full or not: the
+    // default k = 32 costs 2 KiB per chunked dataset, which would dominate a short recording's archive. k is
+    // chosen so that one node holds the chunks of the largest chunked dataset (k = 1, a 112-byte node, for a
+    // short recording), at most k = 32 (spec §3.1).
+    H5Pset_istore_k(fcpl.get(), static_cast<unsigned>(std::clamp<hsize_t>((max_chunks + 1) / 2, 1, 32)));
     h5::Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()));
     if (!file.valid()) return output_error(path + ": cannot create the archive: " + h5::error_stack_text());
-    st = write_all(file.get(), rec, enc, info);
+    st = write_all(file.get(), rec, enc, info, *attachments);
     if (st) st = file_image(file.get(), image);
   }
   if (st) {

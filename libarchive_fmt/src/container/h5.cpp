@@ -72,7 +72,15 @@ Handle fixed_utf8_type(std::size_t bytes) {
 
 Handle object_create_plist(hid_t cls) {
   Handle p(H5Pcreate(cls));
-  if (cls == H5P_DATASET_CREATE) H5Pset_fill_time(p.get(), H5D_FILL_TIME_NEVER);  // every byte is written anyway
+  if (cls == H5P_DATASET_CREATE) {
+    H5Pset_fill_time(p.get(), H5D_FILL_TIME_NEVER);  // every byte is written anyway
+#if H5_VERSION_GE(1, 10, 5)
+    // A minimal object header: HDF5 otherwise reserves 256 bytes per dataset for attributes that may come;
+    // the few attributes mocarc adds go to a small continuation block (spec §3.1). Only the writer's
+    // allocation changes, not the object formats: every HDF5 1.8 library reads the result.
+    H5Pset_dset_no_attrs_hint(p.get(), true);
+#endif
+  }
   // No access/modification times: identical inputs give identical files (apart from /created), and
   // each object header is 32 bytes smaller.
   H5Pset_obj_track_times(p.get(), false);
@@ -91,6 +99,31 @@ Status write_int_attr(hid_t obj, const char* name, std::int64_t value) {
 }
 Status write_uint_attr(hid_t obj, const char* name, std::uint64_t value) {
   return write_attr(obj, name, H5T_NATIVE_UINT64, &value);
+}
+
+Status write_string_array_attr(hid_t obj, const char* name, const std::vector<std::string>& values) {
+  std::size_t width = 0;
+  for (const auto& v : values) width = std::max(width, v.size());
+  Handle t = fixed_utf8_type(width);
+  std::vector<char> buf(values.size() * (width + 1), '\0');
+  for (std::size_t i = 0; i < values.size(); ++i) std::memcpy(buf.data() + i * (width + 1), values[i].data(), values[i].size());
+  const hsize_t n = values.size();
+  Handle space(H5Screate_simple(1, &n, nullptr));
+  if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+  Handle a(H5Acreate2(obj, name, t.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT));
+  if (!a.valid() || (n > 0 && H5Awrite(a.get(), t.get(), buf.data()) < 0))
+    return output_error(std::string("cannot write attribute ") + name + ": " + error_stack_text());
+  return {};
+}
+
+Status write_uint_array_attr(hid_t obj, const char* name, hid_t file_type, const std::vector<hsize_t>& dims,
+                             hid_t mem_type, const void* data) {
+  Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr));
+  if (H5Aexists(obj, name) > 0) H5Adelete(obj, name);
+  Handle a(H5Acreate2(obj, name, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT));
+  if (!a.valid() || H5Awrite(a.get(), mem_type, data) < 0)
+    return output_error(std::string("cannot write attribute ") + name + ": " + error_stack_text());
+  return {};
 }
 
 Result<Handle> create_group(hid_t parent, const char* name) {
@@ -117,6 +150,26 @@ Status write_string_dataset(hid_t parent, const char* name, const std::vector<st
   return {};
 }
 
+namespace {
+hsize_t rows_per_chunk(const std::vector<hsize_t>& dims, std::size_t elem_bytes) {
+  hsize_t row_elems = 1;
+  for (std::size_t i = 1; i < dims.size(); ++i) row_elems *= dims[i];
+  // At most 64 KiB a chunk, and all chunks nearly equal: HDF5 allocates the last chunk whole, so chunks of
+  // exactly 64 KiB would leave up to 64 KiB unused at the end of a large attachment (spec §3.1).
+  const hsize_t max_rows = std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (1u << 16) / std::max<hsize_t>(1, row_elems * elem_bytes)));
+  const hsize_t n_chunks = (dims[0] + max_rows - 1) / max_rows;
+  return std::max<hsize_t>(1, (dims[0] + n_chunks - 1) / n_chunks);
+}
+}  // namespace
+
+hsize_t numeric_chunks(const std::vector<hsize_t>& dims, std::size_t elem_bytes) {
+  hsize_t n = 1;
+  for (hsize_t x : dims) n *= x;
+  if (dims.empty() || n == 0 || n * elem_bytes <= 4096) return 0;
+  const hsize_t r = rows_per_chunk(dims, elem_bytes);
+  return (dims[0] + r - 1) / r;
+}
+
 Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const std::vector<hsize_t>& dims,
                              const void* data, std::size_t elem_bytes) {
   hsize_t n = 1;
@@ -125,14 +178,9 @@ Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const s
   Handle dcpl = object_create_plist(H5P_DATASET_CREATE);
   // spec §3.4: payload-sized data is chunked with Fletcher32 (HDF5 verifies it on every read); small tables
   // are compact (stored in the object header, no extra allocation) and covered by the content digest.
-  const std::size_t bytes = static_cast<std::size_t>(n) * elem_bytes;
-  if (bytes > 4096 && n > 0) {
+  if (numeric_chunks(dims, elem_bytes) > 0) {
     std::vector<hsize_t> chunk = dims;
-    hsize_t row_elems = 1;
-    for (std::size_t i = 1; i < dims.size(); ++i) row_elems *= dims[i];
-    const hsize_t rows_per_chunk =
-        std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (1u << 16) / std::max<hsize_t>(1, row_elems * elem_bytes)));
-    chunk[0] = rows_per_chunk;
+    chunk[0] = rows_per_chunk(dims, elem_bytes);
     H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data());
     H5Pset_fletcher32(dcpl.get());
   } else if (n > 0) {
@@ -259,6 +307,60 @@ Result<std::vector<hsize_t>> dataset_dims(hid_t dset) {
   std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
   if (rank > 0) H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
   return dims;
+}
+
+Result<std::vector<std::string>> read_string_array_attr(hid_t obj, const char* name, std::uint64_t max_elems) {
+  if (H5Aexists(obj, name) <= 0) return input_error(std::string("attribute '") + name + "' is missing");
+  Handle a(H5Aopen(obj, name, H5P_DEFAULT));
+  Handle ft(H5Aget_type(a.get()));
+  Handle space(H5Aget_space(a.get()));
+  const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+  if (!a.valid() || H5Tget_class(ft.get()) != H5T_STRING || H5Sget_simple_extent_ndims(space.get()) != 1 || n < 0 ||
+      static_cast<std::uint64_t>(n) > max_elems)
+    return input_error(std::string("attribute '") + name + "' is not a list of texts");
+  std::vector<std::string> out;
+  if (H5Tis_variable_str(ft.get()) > 0) {
+    Handle mt = utf8_string_type();
+    H5Tset_cset(mt.get(), H5Tget_cset(ft.get()));
+    std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
+    if (n > 0 && H5Aread(a.get(), mt.get(), ptrs.data()) < 0)
+      return input_error(std::string("attribute '") + name + "' cannot be read");
+    for (char* p : ptrs) {
+      out.emplace_back(p ? p : "");
+      if (p) H5free_memory(p);
+    }
+    return out;
+  }
+  const std::size_t width = H5Tget_size(ft.get());
+  if (width == 0 || width > (1u << 16)) return input_error(std::string("attribute '") + name + "' is implausibly wide");
+  std::vector<char> buf(static_cast<std::size_t>(n) * width + 1, '\0');
+  Handle mt(H5Tcopy(ft.get()));
+  if (n > 0 && H5Aread(a.get(), mt.get(), buf.data()) < 0)
+    return input_error(std::string("attribute '") + name + "' cannot be read");
+  for (hssize_t i = 0; i < n; ++i) {
+    const char* p = buf.data() + static_cast<std::size_t>(i) * width;
+    out.emplace_back(p, strnlen(p, width));
+  }
+  return out;
+}
+
+Result<std::vector<std::uint64_t>> read_uint_array_attr(hid_t obj, const char* name, std::uint64_t max_elems,
+                                                        std::vector<hsize_t>* dims) {
+  if (H5Aexists(obj, name) <= 0) return input_error(std::string("attribute '") + name + "' is missing");
+  Handle a(H5Aopen(obj, name, H5P_DEFAULT));
+  Handle ft(H5Aget_type(a.get()));
+  Handle space(H5Aget_space(a.get()));
+  const int rank = H5Sget_simple_extent_ndims(space.get());
+  const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+  if (!a.valid() || H5Tget_class(ft.get()) != H5T_INTEGER || rank < 1 || rank > 2 || n < 0 ||
+      static_cast<std::uint64_t>(n) > max_elems)
+    return input_error(std::string("attribute '") + name + "' is not an array of integers");
+  dims->assign(static_cast<std::size_t>(rank), 0);
+  H5Sget_simple_extent_dims(space.get(), dims->data(), nullptr);
+  std::vector<std::uint64_t> out(static_cast<std::size_t>(n));
+  if (n > 0 && H5Aread(a.get(), H5T_NATIVE_UINT64, out.data()) < 0)
+    return input_error(std::string("attribute '") + name + "' cannot be read");
+  return out;
 }
 
 Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols) {
