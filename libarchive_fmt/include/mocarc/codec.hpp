@@ -71,6 +71,10 @@ struct EncodedSet {
   std::vector<double> error_rate;                   // per channel, study eq. 2, measured with decode()
   std::uint64_t coefficients_kept = 0;              // the study's count of kept coefficients
   // Coefficients are counted as the study does: a complex coefficient counts as one.
+  // What the scheme's own decode() gave for these segments when the encoder checked them, channel-major
+  // [c * n_frames + f]; empty if the encoder kept none. The container computes its decoded-content digest
+  // from it instead of decoding a second time.
+  std::vector<double> decoded;
 };
 
 // Fetches the bytes of segment (channel, block); the container reads only what is asked for. A scheme may ask
@@ -105,8 +109,17 @@ std::vector<std::string> scheme_names();
 inline constexpr std::string_view kDefaultScheme = "mocarc-dct";
 inline constexpr std::string_view kStudyScheme = "study-fft";
 
-// Decodes every channel of an in-memory encoded set (used by the encoders to measure what they made).
-Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& set);
+// Decodes every channel of an in-memory encoded set (used by the encoders to measure what they made), on
+// `threads` threads.
+Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& set, unsigned threads = 1);
+
+// scheme.decode(layout, fetch, req, out) split over `threads` threads: the request is cut into parts of one
+// axis (channel % 3, the channels a mocarc-dct reference can come from) and one block each, decoded
+// independently into disjoint parts of `out`. `fetch` must then be safe to call from several threads at once.
+// The values are those of one scheme.decode call (each part is decoded by the same code); on failure, the
+// error of the first failed part (in request order) is returned.
+Status decode_parallel(const Scheme& scheme, const EncodedLayout& layout, const SegmentFetcher& fetch,
+                       const DecodeRequest& req, std::span<double> out, unsigned threads);
 
 // Error of `decoded` against `channels` on valid samples: per-channel max |d - x| and study eq. 2 rate.
 struct ChannelErrors {

@@ -1,5 +1,7 @@
 // Codec helpers shared by every scheme: measuring errors, decoding a whole set, reading parameters.
 #include <algorithm>
+#include <atomic>
+#include <thread>
 #include <cmath>
 
 #include "mocarc/codec.hpp"
@@ -47,7 +49,7 @@ void store_channels(Recording& rec, std::span<const double> decoded) {
   }
 }
 
-Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& set) {
+Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& set, unsigned threads) {
   const EncodedLayout& L = set.layout;
   SegmentFetcher fetch = [&](std::size_t c, std::size_t b) -> Result<std::vector<std::uint8_t>> {
     if (c >= L.n_channels || b >= L.n_blocks) return verification_error("segment index out of range");
@@ -59,8 +61,64 @@ Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& s
   req.frame_begin = 0;
   req.frame_end = L.n_frames;
   std::vector<double> out(L.n_channels * L.n_frames);
-  MOCARC_TRY(scheme.decode(L, fetch, req, out));
+  MOCARC_TRY(decode_parallel(scheme, L, fetch, req, out, threads));
   return out;
+}
+
+Status decode_parallel(const Scheme& scheme, const EncodedLayout& L, const SegmentFetcher& fetch,
+                       const DecodeRequest& req, std::span<double> out, unsigned threads) {
+  const std::size_t len = req.frame_end > req.frame_begin ? req.frame_end - req.frame_begin : 0;
+  if (threads <= 1 || len == 0 || req.channels.size() < 2 || L.block_frames == 0)
+    return scheme.decode(L, fetch, req, out);
+  if (out.size() < req.channels.size() * len) return usage_error("decode: output buffer is too small");
+  // Parts: (axis, block). Positions i of req.channels per axis, so that each part's values go back in place.
+  struct Part {
+    std::vector<std::size_t> index;  // positions in req.channels
+    std::size_t f0 = 0, f1 = 0;      // frames [f0, f1) of the request within this block
+  };
+  std::vector<Part> parts;
+  const std::size_t b0 = req.frame_begin / L.block_frames, b1 = (req.frame_end - 1) / L.block_frames;
+  for (std::size_t axis = 0; axis < 3; ++axis) {
+    std::vector<std::size_t> index;
+    for (std::size_t i = 0; i < req.channels.size(); ++i)
+      if (req.channels[i] % 3 == axis) index.push_back(i);
+    if (index.empty()) continue;
+    for (std::size_t b = b0; b <= b1; ++b) {
+      Part p;
+      p.index = index;
+      p.f0 = std::max(req.frame_begin, b * L.block_frames);
+      p.f1 = std::min(req.frame_end, (b + 1) * L.block_frames);
+      if (p.f0 < p.f1) parts.push_back(std::move(p));
+    }
+  }
+  if (parts.size() < 2) return scheme.decode(L, fetch, req, out);
+  std::vector<Status> status(parts.size());
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    std::vector<double> buf;
+    for (std::size_t k = next++; k < parts.size(); k = next++) {
+      const Part& p = parts[k];
+      DecodeRequest sub;
+      sub.frame_begin = p.f0;
+      sub.frame_end = p.f1;
+      for (std::size_t i : p.index) sub.channels.push_back(req.channels[i]);
+      const std::size_t n = p.f1 - p.f0;
+      buf.resize(sub.channels.size() * n);
+      status[k] = scheme.decode(L, fetch, sub, buf);
+      if (!status[k]) continue;
+      for (std::size_t j = 0; j < p.index.size(); ++j)
+        std::copy(buf.begin() + static_cast<std::ptrdiff_t>(j * n), buf.begin() + static_cast<std::ptrdiff_t>((j + 1) * n),
+                  out.begin() + static_cast<std::ptrdiff_t>(p.index[j] * len + (p.f0 - req.frame_begin)));
+    }
+  };
+  const unsigned t = std::min<unsigned>(threads, static_cast<unsigned>(parts.size()));
+  std::vector<std::thread> pool;
+  for (unsigned i = 1; i < t; ++i) pool.emplace_back(work);
+  work();
+  for (auto& th : pool) th.join();
+  for (auto& st : status)
+    if (!st) return st;
+  return {};
 }
 
 ChannelErrors measure_errors(const ChannelSet& channels, std::span<const double> decoded) {

@@ -5,6 +5,7 @@
 // chains of at most 8 references): markers on one body share their motion, 0.5 mm 2.013 -> 1.857 bits/coord on
 // the dance files (bench/README.md). Decoding a marker subset reads its segments and their references only.
 #include <algorithm>
+#include <atomic>
 #include <array>
 #include <numeric>
 #include <bit>
@@ -177,6 +178,25 @@ void draft_segment(std::span<const double> x, std::span<const std::uint8_t> vali
   d.qd.assign(d.q.begin(), d.q.begin() + static_cast<std::ptrdiff_t>(K));
 }
 
+// Runs f(0) ... f(n - 1) on up to `threads` threads (the calling one included); every f(i) must touch only
+// its own outputs. The results do not depend on the number of threads.
+template <class F>
+void parallel_for(std::size_t n, unsigned threads, F&& f) {
+  const unsigned t = static_cast<unsigned>(std::min<std::size_t>(threads, n));
+  if (t <= 1) {
+    for (std::size_t i = 0; i < n; ++i) f(i);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t i = next++; i < n; i = next++) f(i);
+  };
+  std::vector<std::thread> pool;
+  for (unsigned i = 1; i < t; ++i) pool.emplace_back(work);
+  work();
+  for (auto& th : pool) th.join();
+}
+
 // The residual of segment j predicted from the reference's coefficients q_ref with weight w (spec §3.1):
 // y[k] = coef[k] - pred[k] * step and its quantization, for k < L (L >= q_ref.size()).
 void residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, std::size_t L,
@@ -214,20 +234,22 @@ constexpr unsigned kOtherWeights[] = {8, 12, 14, 18};  // w / 16, besides w = 16
 // Chooses the references of one block (drafts of all channels): greedy on the estimated gain, largest first,
 // each channel either coded directly or predicted from another, without cycles and chains longer than the limit.
 // The gains are estimated against the reference's direct coding (its final coefficients may differ slightly).
-void choose_references(std::span<SegmentDraft> drafts, std::size_t n) {
+void choose_references(std::span<SegmentDraft> drafts, std::size_t n, unsigned threads) {
   struct Edge {
     double gain;
     std::size_t j, r;
     unsigned w;
   };
-  std::vector<Edge> edges;
-  std::vector<std::pair<double, std::size_t>> rank;
-  std::vector<double> bits_j;
   const auto& table = coefficient_bits_table();
   const std::size_t C = drafts.size();
-  for (std::size_t j = 0; j < C; ++j) {
+  // The candidate edges of each channel j, found independently (in parallel), then merged in channel order.
+  std::vector<std::vector<Edge>> edges_of(C);
+  parallel_for(C, threads, [&](std::size_t j) {
+    std::vector<Edge>& edges = edges_of[j];
     const SegmentDraft& dj = drafts[j];
-    if (dj.all_gap || dj.qd.empty()) continue;
+    if (dj.all_gap || dj.qd.empty()) return;
+    thread_local std::vector<std::pair<double, std::size_t>> rank;
+    thread_local std::vector<double> bits_j;
     rank.clear();
     bits_j.resize(dj.q.size() + 1);  // bits_j[k]: estimated bits of j's direct coefficients below k
     bits_j[0] = 0;
@@ -250,12 +272,14 @@ void choose_references(std::span<SegmentDraft> drafts, std::size_t n) {
       edges.push_back({gain, j, rank[i].second, kWeightOne});
       if (edges[best].gain < gain) best = edges.size() - 1;
     }
-    if (edges.size() == first) continue;
+    if (edges.size() == first) return;
     for (unsigned w : kOtherWeights) {
       const double gain = dj.direct.bits - predicted_bits(dj, drafts[edges[best].r], w, n);
       if (gain > edges[best].gain) edges[best] = {gain, j, edges[best].r, w};
     }
-  }
+  });
+  std::vector<Edge> edges;
+  for (const auto& e : edges_of) edges.insert(edges.end(), e.begin(), e.end());
   std::sort(edges.begin(), edges.end(), [](const Edge& a, const Edge& b) {
     return a.gain != b.gain ? a.gain > b.gain : (a.j != b.j ? a.j < b.j : a.r < b.r);
   });
@@ -361,19 +385,20 @@ class MocarcDct final : public Scheme {
  private:
   // Encodes block b of every channel: drafts, references (spec §3.1), segments.
   void encode_block(const ChannelSet& cs, std::size_t b, const EncodedLayout& L, double base_bound,
-                    std::span<const ChannelPlan> plans, EncodedSet& set, std::vector<std::size_t>& kept) const {
+                    std::span<const ChannelPlan> plans, EncodedSet& set, std::vector<std::size_t>& kept,
+                    unsigned threads) const {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames), n = f1 - f0;
     std::vector<SegmentDraft> drafts(cs.n_channels);
-    std::vector<double> x(n);
-    for (std::size_t c = 0; c < cs.n_channels; ++c) {
-      std::copy(cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0),
-                cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f1), x.begin());
+    parallel_for(cs.n_channels, threads, [&](std::size_t c) {
+      thread_local std::vector<double> x;
+      x.assign(cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0),
+               cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f1));
       const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
       fill_gaps(x, valid);
       const double bound = segment_bound(base_bound, plans[c].bound_shift);
       draft_segment(x, valid, bound, segment_step(bound, plans[c].step_code), drafts[c]);
-    }
-    choose_references(drafts, n);
+    });
+    choose_references(drafts, n, threads);
     // References first (spec §3.1): a predicted segment needs its reference's final coefficients.
     std::vector<std::size_t> order(cs.n_channels), depth(cs.n_channels, 0);
     for (std::size_t c = 0; c < cs.n_channels; ++c) {
@@ -382,7 +407,12 @@ class MocarcDct final : public Scheme {
     }
     std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t z) { return depth[a] < depth[z]; });
     std::vector<std::vector<std::int64_t>> final_q(cs.n_channels);
-    for (std::size_t c : order) {
+    // One depth after the other; within a depth the segments are independent (their references are done).
+    for (std::size_t lo = 0; lo < order.size();) {
+      std::size_t hi = lo;
+      while (hi < order.size() && depth[order[hi]] == depth[order[lo]]) ++hi;
+      parallel_for(hi - lo, threads, [&](std::size_t i) {
+      const std::size_t c = order[lo + i];
       const SegmentDraft& d = drafts[c];
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
       seg.clear();
@@ -390,6 +420,8 @@ class MocarcDct final : public Scheme {
           d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
       kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
                                                 plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c]);
+      });
+      lo = hi;
     }
   }
 };
@@ -484,19 +516,11 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     return set;
   }
 
-  // Blocks are independent (references stay within a block, spec §3.1): they are the unit of parallelism.
+  // Blocks one after the other, the channels of a block in parallel (drafts, reference candidates, then the
+  // segments of each reference depth): a recording of one block (under 2048 frames) uses every thread too.
   auto run = [&] {
-    const unsigned threads = std::max(1u, std::min<unsigned>(options.threads, static_cast<unsigned>(L.n_blocks)));
-    if (threads == 1) {
-      for (std::size_t b = 0; b < L.n_blocks; ++b) encode_block(cs, b, L, base_bound, plans, set, kept);
-      return;
-    }
-    std::vector<std::thread> pool;
-    for (unsigned t = 0; t < threads; ++t)
-      pool.emplace_back([&, t] {
-        for (std::size_t b = t; b < L.n_blocks; b += threads) encode_block(cs, b, L, base_bound, plans, set, kept);
-      });
-    for (auto& th : pool) th.join();
+    const unsigned threads = std::max(1u, options.threads);
+    for (std::size_t b = 0; b < L.n_blocks; ++b) encode_block(cs, b, L, base_bound, plans, set, kept, threads);
   };
   run();
   std::vector<std::size_t> todo;
@@ -504,7 +528,7 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   // The guarantee (issue: "checked after decoding with exactly the decoder unpack uses"): decode everything
   // through the public decode(), measure, and re-encode offending channels with a finer step.
   for (int attempt = 0;; ++attempt) {
-    auto decoded = decode_all(*this, set);
+    auto decoded = decode_all(*this, set, options.threads);
     if (!decoded) return decoded.error();
     ChannelErrors e = measure_errors(cs, *decoded);
     todo.clear();
@@ -516,6 +540,7 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     if (todo.empty()) {
       set.max_abs_error = std::move(e.max_abs_error);
       set.error_rate = std::move(e.error_rate);
+      set.decoded = std::move(*decoded);
       break;
     }
     if (attempt >= 3)

@@ -729,7 +729,7 @@ Result<EncodedSet> study_fft_encode(const ChannelSet& cs, const EncodeOptions& o
   // get a tighter internal bound and are encoded again.
   static constexpr double kTighten[] = {1 - 1e-12, 1 - 1e-9, 1 - 1e-6, 1 - 1e-3, 0.9};
   for (std::size_t round = 0;; ++round) {
-    auto decoded = decode_all(the_scheme(), set);
+    auto decoded = decode_all(the_scheme(), set, opt.threads);
     if (!decoded) return decoded.error();
     const ChannelErrors e = measure_errors(cs, *decoded);
     set.max_abs_error = e.max_abs_error;
@@ -755,7 +755,10 @@ Result<EncodedSet> study_fft_encode(const ChannelSet& cs, const EncodeOptions& o
         if (offends) factor[c][j] = std::min(factor[c][j], kTighten[round]);
       }
     }
-    if (redo.empty()) break;
+    if (redo.empty()) {
+      set.decoded = std::move(*decoded);
+      break;
+    }
     MOCARC_TRY(run(redo));
   }
   set.coefficients_kept = 0;

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <thread>
 
 #include "container/fixity.hpp"
 #include "container/h5.hpp"
@@ -96,7 +97,7 @@ Result<std::vector<double>> read_marker_column(hid_t codec, const char* member, 
   h5::Handle mt(H5Tcreate(H5T_COMPOUND, width * sizeof(double)));
   H5Tinsert(mt.get(), member, 0, mcol.get());
   std::vector<double> out(n_markers * width);
-  if (n_markers > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
+  if (n_markers > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, h5::transfer_plist(), out.data()) < 0)
     return verification_error("it cannot be read: " + h5::error_stack_text());
   return out;
 }
@@ -123,7 +124,7 @@ Result<std::vector<Event>> read_events(hid_t rec_group) {
     h5::Handle ct(H5Tcreate(H5T_COMPOUND, w));
     H5Tinsert(ct.get(), member, 0, st.get());
     std::vector<char> buf(n * w + 1, '\0');
-    if (n && H5Dread(d.get(), ct.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0)
+    if (n && H5Dread(d.get(), ct.get(), H5S_ALL, H5S_ALL, h5::transfer_plist(), buf.data()) < 0)
       return input_error("/recording/events cannot be read: " + h5::error_stack_text());
     for (std::size_t i = 0; i < n; ++i) col.emplace_back(buf.data() + i * w, strnlen(buf.data() + i * w, w));
     return {};
@@ -136,7 +137,7 @@ Result<std::vector<Event>> read_events(hid_t rec_group) {
   h5::Handle ct(H5Tcreate(H5T_COMPOUND, sizeof(double)));
   H5Tinsert(ct.get(), "time_s", 0, H5T_NATIVE_DOUBLE);
   if (H5Tget_member_index(ft.get(), "time_s") < 0) return input_error("/recording/events lacks the column time_s");
-  if (n && H5Dread(d.get(), ct.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, times.data()) < 0)
+  if (n && H5Dread(d.get(), ct.get(), H5S_ALL, H5S_ALL, h5::transfer_plist(), times.data()) < 0)
     return input_error("/recording/events cannot be read: " + h5::error_stack_text());
   for (std::size_t i = 0; i < n; ++i) out.push_back({label[i], context[i], times[i], source[i]});
   return out;
@@ -156,7 +157,7 @@ Result<std::vector<std::uint8_t>> ArchiveReader::Impl::read_segment(std::size_t 
   const hsize_t start = begin, count = end - begin;
   H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, &start, nullptr, &count, nullptr);
   h5::Handle mspace(H5Screate_simple(1, &count, nullptr));
-  if (H5Dread(payload.get(), H5T_NATIVE_UINT8, mspace.get(), fspace.get(), H5P_DEFAULT, bytes.data()) < 0)
+  if (H5Dread(payload.get(), H5T_NATIVE_UINT8, mspace.get(), fspace.get(), h5::transfer_plist(), bytes.data()) < 0)
     return verification_error(path + ": coefficient data of marker " + std::to_string(channel / 3) + " (" +
                               summary.marker_names[channel / 3] + ") cannot be read: " + h5::error_stack_text());
   return bytes;
@@ -506,7 +507,28 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
     req.frame_end = f1;
     std::vector<double> out(req.channels.size() * n);
     SegmentFetcher fetch = [&I](std::size_t c, std::size_t b) { return I.read_segment(c, b); };
-    Status st = I.scheme->decode(S.layout, fetch, req, out);
+    Status st;
+    // A whole decode reads the payload in one go and decodes on every core (decode_parallel: parts of one axis
+    // and one block); a subset reads only its segments (and their references), one HDF5 read each. If the one
+    // read fails (a damaged chunk), the segment-by-segment path runs instead and names the marker.
+    std::vector<std::uint8_t> all;
+    if (whole && S.payload_bytes > 0) {
+      all.resize(S.payload_bytes);
+      if (H5Dread(I.payload.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, h5::transfer_plist(), all.data()) < 0) all.clear();
+    }
+    if (!all.empty()) {
+      const EncodedLayout& L = S.layout;
+      SegmentFetcher from_memory = [&](std::size_t c, std::size_t b) -> Result<std::vector<std::uint8_t>> {
+        if (c >= L.n_channels || b >= L.n_blocks)
+          return verification_error(I.path + ": segment (" + std::to_string(c) + ", " + std::to_string(b) + ") does not exist");
+        const std::size_t i = c * L.n_blocks + b;
+        return std::vector<std::uint8_t>(all.begin() + static_cast<std::ptrdiff_t>(I.segment_index[i]),
+                                         all.begin() + static_cast<std::ptrdiff_t>(I.segment_index[i + 1]));
+      };
+      st = decode_parallel(*I.scheme, L, from_memory, req, out, std::max(1u, std::thread::hardware_concurrency()));
+    } else {
+      st = I.scheme->decode(S.layout, fetch, req, out);
+    }
     if (!st) {
       const Error& e = st.error();
       return Error{e.kind, e.message.rfind(I.path, 0) == 0 ? e.message : I.path + ": " + e.message};

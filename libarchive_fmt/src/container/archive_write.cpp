@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <set>
 #include <string_view>
+#include <thread>
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -97,7 +98,7 @@ Status write_payload(hid_t codec, const std::vector<std::uint8_t>& payload) {
   H5Pset_chunk(dcpl.get(), 1, &chunk);
   H5Pset_fletcher32(dcpl.get());
   h5::Handle d(H5Dcreate2(codec, "payload", H5T_NATIVE_UINT8, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
-  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, payload.data()) < 0))
+  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, h5::transfer_plist(), payload.data()) < 0))
     return output_error("cannot write the coefficient payload: " + h5::error_stack_text());
   return {};
 }
@@ -137,7 +138,7 @@ Status write_marker_table(hid_t codec, const EncodedSet& enc, const std::vector<
   h5::Handle dcpl = h5::object_create_plist(H5P_DATASET_CREATE);
   if (n > 0 && n * sizeof(Row) < 32768) H5Pset_layout(dcpl.get(), H5D_COMPACT);
   h5::Handle d(H5Dcreate2(codec, "markers", ft.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
-  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, rows.data()) < 0))
+  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), mt.get(), H5S_ALL, H5S_ALL, h5::transfer_plist(), rows.data()) < 0))
     return output_error("cannot write /codec/markers: " + h5::error_stack_text());
   return {};
 }
@@ -171,7 +172,7 @@ Status write_events(hid_t rec_group, const std::vector<Event>& events) {
   h5::Handle dcpl = h5::object_create_plist(H5P_DATASET_CREATE);
   if (buf.size() < 32768) H5Pset_layout(dcpl.get(), H5D_COMPACT);
   h5::Handle d(H5Dcreate2(rec_group, "events", t.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
-  if (!d.valid() || H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0)
+  if (!d.valid() || H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, h5::transfer_plist(), buf.data()) < 0)
     return output_error("cannot write the events: " + h5::error_stack_text());
   return {};
 }
@@ -241,7 +242,7 @@ Result<StoredAttachments> compress_attachments(const Recording& rec) {
       return output_error("attachment name '" + a.name + "' is empty or repeated");
     auto [w, lanes] = lane_candidate(a, rec);
     if (w) {
-      // Kept only where it pays (judged at a fast zstd level: the final frame is level 19).
+      // Kept only where it pays (judged at a fast zstd level: the final frame is level 19 or 8, below).
       std::vector<std::uint8_t> t = lane_delta(a.bytes, w, lanes);
       if (zstd_size(t, 3) < zstd_size(a.bytes, 3)) {
         all.insert(all.end(), t.begin(), t.end());
@@ -252,8 +253,12 @@ Result<StoredAttachments> compress_attachments(const Recording& rec) {
     all.insert(all.end(), a.bytes.begin(), a.bytes.end());
     out.lanes.insert(out.lanes.end(), {0u, 0u});
   }
+  // zstd level 19 costs ~0.4 ms per KB: fine for the few KB of a header and parameters, 0.5 s for the 1.2 MB
+  // of attachments of mocaprecovery/03_rolling.c3d (68 points, 175 Hz). Above 256 KiB level 8: 13 ms and 7 %
+  // larger there (103380 vs 96489 bytes; Vicon.c3d 1.9 MB: 540585 vs 526840 bytes, 16 vs 353 ms).
+  const int level = all.size() <= (256u << 10) ? 19 : 8;
   out.z.resize(ZSTD_compressBound(all.size()));
-  const std::size_t zn = ZSTD_compress(out.z.data(), out.z.size(), all.data(), all.size(), 19);
+  const std::size_t zn = ZSTD_compress(out.z.data(), out.z.size(), all.data(), all.size(), level);
   if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on the attachments: ") + ZSTD_getErrorName(zn));
   out.z.resize(zn);
   return out;
@@ -405,8 +410,15 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     // The decoded-content sums (spec §8.2), FLAC's MD5 of the decoded audio made robust to last-bit rounding.
     const Scheme* scheme = find_scheme(L.scheme);
     if (!scheme) return output_error("unknown scheme " + L.scheme);
-    auto decoded = decode_all(*scheme, enc);
-    if (!decoded) return output_error("the encoded set cannot be decoded: " + decoded.error().message);
+    // The encoder's own check decoded these segments already (EncodedSet::decoded); decode only if it did not.
+    std::vector<double> decoded_here;
+    const std::vector<double>* decoded = &enc.decoded;
+    if (enc.decoded.size() != L.n_channels * L.n_frames) {
+      auto d = decode_all(*scheme, enc, std::max(1u, std::thread::hardware_concurrency()));
+      if (!d) return output_error("the encoded set cannot be decoded: " + d.error().message);
+      decoded_here = std::move(*d);
+      decoded = &decoded_here;
+    }
     const std::vector<double> sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
     MOCARC_TRY(write_marker_table(c, enc, sums, mm_per_unit));
   }

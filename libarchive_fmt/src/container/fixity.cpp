@@ -207,7 +207,7 @@ Status hash_dataset_data(hid_t d, const std::string& path, std::uint64_t file_by
     } else {
       msp = h5::Handle(H5Screate(H5S_SCALAR));
     }
-    if (H5Dread(d, mt.get(), msp.get(), fsp.get(), H5P_DEFAULT, buf.data()) < 0)
+    if (H5Dread(d, mt.get(), msp.get(), fsp.get(), h5::transfer_plist(), buf.data()) < 0)
       return damaged(path, "cannot be read (" + h5::error_stack_text() + ")");
     if (vlen_str) {
       auto* ptrs = reinterpret_cast<char**>(buf.data());

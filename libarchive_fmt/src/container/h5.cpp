@@ -25,6 +25,15 @@ void silence_errors() {
   std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
 }
 
+hid_t transfer_plist() {
+  static const hid_t plist = [] {
+    const hid_t p = H5Pcreate(H5P_DATASET_XFER);
+    if (p >= 0) H5Pset_buffer(p, 64 << 10, nullptr, nullptr);
+    return p >= 0 ? p : H5P_DEFAULT;
+  }();
+  return plist;
+}
+
 std::string error_stack_text() {
   std::string text;
   H5Ewalk2(
@@ -145,7 +154,7 @@ Status write_string_dataset(hid_t parent, const char* name, const std::vector<st
   Handle dcpl = object_create_plist(H5P_DATASET_CREATE);
   if (!buf.empty() && buf.size() < 32768) H5Pset_layout(dcpl.get(), H5D_COMPACT);
   Handle d(H5Dcreate2(parent, name, t.get(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
-  if (!d.valid() || (!buf.empty() && H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0))
+  if (!d.valid() || (!buf.empty() && H5Dwrite(d.get(), t.get(), H5S_ALL, H5S_ALL, transfer_plist(), buf.data()) < 0))
     return output_error(std::string("cannot write dataset ") + name + ": " + error_stack_text());
   return {};
 }
@@ -187,7 +196,7 @@ Status write_numeric_dataset(hid_t parent, const char* name, hid_t type, const s
     H5Pset_layout(dcpl.get(), H5D_COMPACT);
   }
   Handle d(H5Dcreate2(parent, name, type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT));
-  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0))
+  if (!d.valid() || (n > 0 && H5Dwrite(d.get(), type, H5S_ALL, H5S_ALL, transfer_plist(), data) < 0))
     return output_error(std::string("cannot write dataset ") + name + ": " + error_stack_text());
   return {};
 }
@@ -380,7 +389,7 @@ Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* n
     Handle mt = utf8_string_type();
     H5Tset_cset(mt.get(), H5Tget_cset(ft.get()));
     std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
-    if (n > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()) < 0)
+    if (n > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, transfer_plist(), ptrs.data()) < 0)
       return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
     for (char* p : ptrs) {
       out.emplace_back(p ? p : "");
@@ -392,7 +401,7 @@ Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* n
   if (width == 0 || width > (1u << 20) || n * width > (1ull << 30))
     return input_error(std::string("dataset ") + name + " is implausibly large");
   std::vector<char> buf(static_cast<std::size_t>(n) * width + 1, '\0');
-  if (n > 0 && H5Dread(d.get(), ft.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0)
+  if (n > 0 && H5Dread(d.get(), ft.get(), H5S_ALL, H5S_ALL, transfer_plist(), buf.data()) < 0)
     return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
   for (std::size_t i = 0; i < n; ++i) {
     const char* p = buf.data() + i * width;

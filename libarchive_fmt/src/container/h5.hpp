@@ -44,6 +44,11 @@ void silence_errors();
 // The innermost messages of the current HDF5 error stack, e.g. "data error detected by Fletcher32 checksum".
 std::string error_stack_text();
 
+// The dataset transfer property list for every H5Dread/H5Dwrite: a 64 KiB type-conversion buffer instead of
+// HDF5's 1 MiB one, which it calloc()s on each converting read or write (unpack of choreonet/15: 11 % of the
+// time went to zeroing these buffers, one per marker-table column and per index). Created once, never closed.
+hid_t transfer_plist();
+
 // ---- writing ----
 Handle fixed_utf8_type(std::size_t bytes);
 // A creation property list (dataset or group) that does not record object times.
@@ -106,7 +111,7 @@ Result<std::vector<T>> read_numeric_dataset(hid_t parent, const char* name, hid_
   if (H5Tget_class(ftype.get()) != H5Tget_class(mem_type))
     return input_error(std::string("dataset ") + name + " has the wrong element type");
   std::vector<T> out(static_cast<std::size_t>(n));
-  if (n > 0 && H5Dread(d.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
+  if (n > 0 && H5Dread(d.get(), mem_type, H5S_ALL, H5S_ALL, transfer_plist(), out.data()) < 0)
     return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
   return out;
 }
