@@ -2,6 +2,7 @@
 // Runs, in one process and on the same channels: mocarc's schemes (mocarc-dct, study-fft when compiled in),
 // the second-order prediction baseline of the issue, ZFP fixed-accuracy (1D per channel and 2D frames x
 // channels) and zstd -19 on float32. Single-threaded; timings are the best of --repeat runs.
+#include <malloc.h>
 #include <zfp.h>
 #include <zstd.h>
 
@@ -248,6 +249,11 @@ void usage() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Freed buffers are kept for reuse (as the mocarc CLI does): every method's output is allocated per run,
+  // and on this project's VM a fresh page costs ~12 us to fault in, which at 5 MB per decode of a ChoreoNet
+  // take capped every method below ~170 MB/s. The figures are then steady-state codec speed per core.
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   std::string data = MOCARC_SHARED_DATA_DIR;
   std::vector<double> bounds = {0.1, 0.5, 1.0};
   int repeat = 3;
