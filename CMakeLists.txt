@@ -45,7 +45,9 @@ find_package(nlohmann_json CONFIG REQUIRED)
 # Debian libhdf5 alone loads curl, gnutls, krb5 and ldap (ros3 driver) and costs ~20 ms per process start,
 # which a batch of small packs/unpacks pays every time; the static archive pulls in only what mocarc calls.
 add_library(mocarc_deps INTERFACE)
+set(_mocarc_static OFF)
 if(MOCARC_STATIC_DEPS AND NOT MOCARC_SANITIZE AND NOT MOCARC_FUZZ)  # checked builds keep the shared libraries
+  set(_mocarc_static ON)
   get_filename_component(_hdf5_dir "${HDF5_C_LIBRARY_hdf5}" DIRECTORY)
   find_library(MOCARC_HDF5_STATIC NAMES libhdf5.a libhdf5_serial.a HINTS "${_hdf5_dir}" NO_DEFAULT_PATH)
   find_library(MOCARC_FFTW3_STATIC NAMES libfftw3.a HINTS ${FFTW3_LIBRARY_DIRS})
@@ -53,12 +55,15 @@ if(MOCARC_STATIC_DEPS AND NOT MOCARC_SANITIZE AND NOT MOCARC_FUZZ)  # checked bu
   find_library(MOCARC_SZ_STATIC NAMES libsz.a)
   find_library(MOCARC_AEC_STATIC NAMES libaec.a)
   find_library(MOCARC_Z_STATIC NAMES libz.a)
-    find_library(MOCARC_CAIRO_STATIC NAMES libcairo.a HINTS ${CAIRO_LIBRARY_DIRS})
+  find_library(MOCARC_CAIRO_STATIC NAMES libcairo.a HINTS ${CAIRO_LIBRARY_DIRS})
   foreach(_v MOCARC_HDF5_STATIC MOCARC_FFTW3_STATIC MOCARC_CRYPTO_STATIC MOCARC_SZ_STATIC MOCARC_AEC_STATIC MOCARC_Z_STATIC MOCARC_CAIRO_STATIC)
     if(NOT ${_v})
-      message(FATAL_ERROR "MOCARC_STATIC_DEPS: ${_v} not found (install the -dev packages of scripts/install-deps.sh, or configure with -DMOCARC_STATIC_DEPS=OFF)")
+      message(WARNING "MOCARC_STATIC_DEPS: ${_v} not found (the -dev packages of scripts/install-deps.sh provide it); linking the shared libraries instead")
+      set(_mocarc_static OFF)
     endif()
   endforeach()
+endif()
+if(_mocarc_static)
   # cairo's own static dependencies (pixman, fontconfig, freetype, png, xcb, X11 ...) as pkg-config lists
   # them, each taken from its .a where one exists.
   set(_cairo_static_libs)

@@ -4,7 +4,7 @@
 set -euo pipefail
 packages=(
   build-essential cmake pkg-config
-  libfftw3-dev libzstd-dev libhdf5-dev libcli11-dev libgtest-dev nlohmann-json3-dev libssl-dev
+  libfftw3-dev libzstd-dev libhdf5-dev libaec-dev zlib1g-dev libcli11-dev libgtest-dev nlohmann-json3-dev libssl-dev
   libcairo2-dev libzfp-dev
   hdf5-tools python3 python3-numpy python3-h5py python3-zstandard
   chromium fonts-dejavu-core
