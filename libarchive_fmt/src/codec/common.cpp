@@ -1,9 +1,8 @@
 // Codec helpers shared by every scheme: measuring errors, decoding a whole set, reading parameters.
 #include <algorithm>
-#include <atomic>
-#include <thread>
 #include <cmath>
 
+#include "codec/parallel.hpp"
 #include "mocarc/codec.hpp"
 
 namespace mocarc {
@@ -93,29 +92,21 @@ Status decode_parallel(const Scheme& scheme, const EncodedLayout& L, const Segme
   }
   if (parts.size() < 2) return scheme.decode(L, fetch, req, out);
   std::vector<Status> status(parts.size());
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    std::vector<double> buf;
-    for (std::size_t k = next++; k < parts.size(); k = next++) {
-      const Part& p = parts[k];
-      DecodeRequest sub;
-      sub.frame_begin = p.f0;
-      sub.frame_end = p.f1;
-      for (std::size_t i : p.index) sub.channels.push_back(req.channels[i]);
-      const std::size_t n = p.f1 - p.f0;
-      buf.resize(sub.channels.size() * n);
-      status[k] = scheme.decode(L, fetch, sub, buf);
-      if (!status[k]) continue;
-      for (std::size_t j = 0; j < p.index.size(); ++j)
-        std::copy(buf.begin() + static_cast<std::ptrdiff_t>(j * n), buf.begin() + static_cast<std::ptrdiff_t>((j + 1) * n),
-                  out.begin() + static_cast<std::ptrdiff_t>(p.index[j] * len + (p.f0 - req.frame_begin)));
-    }
-  };
-  const unsigned t = std::min<unsigned>(threads, static_cast<unsigned>(parts.size()));
-  std::vector<std::thread> pool;
-  for (unsigned i = 1; i < t; ++i) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
+  detail::parallel_for(parts.size(), threads, [&](std::size_t k) {
+    thread_local std::vector<double> buf;
+    const Part& p = parts[k];
+    DecodeRequest sub;
+    sub.frame_begin = p.f0;
+    sub.frame_end = p.f1;
+    for (std::size_t i : p.index) sub.channels.push_back(req.channels[i]);
+    const std::size_t n = p.f1 - p.f0;
+    buf.resize(sub.channels.size() * n);
+    status[k] = scheme.decode(L, fetch, sub, buf);
+    if (!status[k]) return;
+    for (std::size_t j = 0; j < p.index.size(); ++j)
+      std::copy(buf.begin() + static_cast<std::ptrdiff_t>(j * n), buf.begin() + static_cast<std::ptrdiff_t>((j + 1) * n),
+                out.begin() + static_cast<std::ptrdiff_t>(p.index[j] * len + (p.f0 - req.frame_begin)));
+  });
   for (auto& st : status)
     if (!st) return st;
   return {};

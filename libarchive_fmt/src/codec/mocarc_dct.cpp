@@ -5,7 +5,6 @@
 // chains of at most 8 references): markers on one body share their motion, 0.5 mm 2.013 -> 1.857 bits/coord on
 // the dance files (bench/README.md). Decoding a marker subset reads its segments and their references only.
 #include <algorithm>
-#include <atomic>
 #include <array>
 #include <numeric>
 #include <bit>
@@ -14,6 +13,7 @@
 #include <thread>
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/parallel.hpp"
 #include "codec/schemes.hpp"
 
 namespace mocarc::detail {
@@ -176,25 +176,6 @@ void draft_segment(std::span<const double> x, std::span<const std::uint8_t> vali
   for (std::size_t k = 0; k < d.direct.k; ++k)
     if (d.q[k] != 0) K = k + 1;
   d.qd.assign(d.q.begin(), d.q.begin() + static_cast<std::ptrdiff_t>(K));
-}
-
-// Runs f(0) ... f(n - 1) on up to `threads` threads (the calling one included); every f(i) must touch only
-// its own outputs. The results do not depend on the number of threads.
-template <class F>
-void parallel_for(std::size_t n, unsigned threads, F&& f) {
-  const unsigned t = static_cast<unsigned>(std::min<std::size_t>(threads, n));
-  if (t <= 1) {
-    for (std::size_t i = 0; i < n; ++i) f(i);
-    return;
-  }
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t i = next++; i < n; i = next++) f(i);
-  };
-  std::vector<std::thread> pool;
-  for (unsigned i = 1; i < t; ++i) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
 }
 
 // The residual of segment j predicted from the reference's coefficients q_ref with weight w (spec §3.1):
