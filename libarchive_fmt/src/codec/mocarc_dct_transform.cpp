@@ -18,22 +18,24 @@ namespace mocarc::detail::dct {
 
 namespace {
 
-struct AlignedBuffer {
-  double* p = nullptr;
+// A growing per-thread buffer from fftw_malloc (FFTW's alignment rule for the plans made below).
+template <class T>
+struct AlignedArray {
+  T* p = nullptr;
   std::size_t n = 0;
-  ~AlignedBuffer() {
+  ~AlignedArray() {
     if (p) fftw_free(p);
   }
-  double* get(std::size_t want) {
+  T* get(std::size_t want) {
     if (want > n) {
       if (p) fftw_free(p);
-      p = static_cast<double*>(fftw_malloc(sizeof(double) * want));
+      p = static_cast<T*>(fftw_malloc(sizeof(T) * want));
       n = want;
     }
     return p;
   }
 };
-
+using AlignedBuffer = AlignedArray<double>;
 
 // Plans are kept for the life of the process, one per (length, kind); they are made on fftw_malloc'ed
 // buffers so that executing them on other fftw_malloc'ed buffers meets FFTW's alignment rule.
@@ -105,22 +107,7 @@ const EvenPlan& even_plan(std::size_t n, bool forward) {
 }
 
 thread_local AlignedBuffer t_real;
-struct AlignedComplex {
-  fftw_complex* p = nullptr;
-  std::size_t n = 0;
-  ~AlignedComplex() {
-    if (p) fftw_free(p);
-  }
-  fftw_complex* get(std::size_t want) {
-    if (want > n) {
-      if (p) fftw_free(p);
-      p = static_cast<fftw_complex*>(fftw_malloc(sizeof(fftw_complex) * want));
-      n = want;
-    }
-    return p;
-  }
-};
-thread_local AlignedComplex t_cplx;
+thread_local AlignedArray<fftw_complex> t_cplx;
 
 }  // namespace
 
