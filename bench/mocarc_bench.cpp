@@ -69,11 +69,13 @@ std::vector<double> filled(const ChannelSet& cs) {
   return x;
 }
 
+unsigned g_threads = 1;  // --threads: mocarc's schemes only (the other methods are single-threaded)
+
 Coded run_scheme(const Scheme& s, const ChannelSet& cs, double bound, double& enc_s, double& dec_s) {
   Coded out;
   EncodeOptions o;
   o.target = {TargetKind::max_abs_error, bound};
-  o.threads = 1;
+  o.threads = g_threads;
   auto t0 = Clock::now();
   auto enc = s.encode(cs, o);
   enc_s = seconds_since(t0);
@@ -83,7 +85,7 @@ Coded run_scheme(const Scheme& s, const ChannelSet& cs, double bound, double& en
   }
   for (const auto& seg : enc->segments) out.bytes += seg.size();
   t0 = Clock::now();
-  auto dec = decode_all(s, *enc);
+  auto dec = decode_all(s, *enc, g_threads);
   dec_s = seconds_since(t0);
   if (!dec) {
     out.error = dec.error().message;
@@ -242,8 +244,10 @@ struct Totals {
 void usage() {
   std::printf(
       "usage: mocarc_bench [--data DIR] [--bounds 0.1,0.5,1.0] [--repeat N] [--only SUBSTRING] [--methods a,b]\n"
+      "                    [--threads N]\n"
       "Prints Markdown tables of codec bytes, error and speed on the dance recordings in DIR\n"
-      "(default: ../shared/data beside the source tree).\n");
+      "(default: ../shared/data beside the source tree). --threads N runs mocarc's schemes on N threads\n"
+      "(default 1: the figures are per core).\n");
 }
 
 }  // namespace
@@ -263,6 +267,7 @@ int main(int argc, char** argv) {
     if (a == "--data" && i + 1 < argc) data = argv[++i];
     else if (a == "--repeat" && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
     else if (a == "--only" && i + 1 < argc) only = argv[++i];
+    else if (a == "--threads" && i + 1 < argc) g_threads = static_cast<unsigned>(std::max(1, std::atoi(argv[++i])));
     else if (a == "--methods" && i + 1 < argc) only_methods = "," + std::string(argv[++i]) + ",";
     else if (a == "--bounds" && i + 1 < argc) {
       bounds.clear();

@@ -280,14 +280,19 @@ TEST(MocarcDct, ErrorRateTargetHolds) {
 }
 
 TEST(MocarcDct, DecodeIsDeterministic) {
+  // 4000 frames: two blocks, encoded in parallel with 2 threads; 1500 frames: one block, its channels in parallel.
+  for (std::size_t frames : {1500, 4000}) {
+    const ChannelSet c = make_channels(frames, 6, 0.2, 0.0, 13);
+    EncodeOptions one, two;
+    two.threads = 2;
+    auto e1 = dct_scheme().encode(c, one), e2 = dct_scheme().encode(c, two);
+    ASSERT_TRUE(e1.ok() && e2.ok());
+    EXPECT_EQ(e1->segments, e2->segments) << frames << " frames";
+  }
   const ChannelSet cs = make_channels(4000, 3, 0.2, 0.0, 13);
   EncodeOptions o;
   auto enc = dct_scheme().encode(cs, o);
   ASSERT_TRUE(enc.ok());
-  o.threads = 2;
-  auto enc2 = dct_scheme().encode(cs, o);
-  ASSERT_TRUE(enc2.ok());
-  EXPECT_EQ(enc->segments, enc2->segments);
   auto a = decode_all(dct_scheme(), *enc), b = decode_all(dct_scheme(), *enc);
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_EQ(*a, *b);

@@ -75,12 +75,17 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
   if (std::filesystem::equivalent(a.input, a.output, ec)) return fail(usage_error("the output must not be the input"));
   if (Status st = check_output_path(a.output, a.force); !st) return fail(st.error());
 
+  // FFTW's and OpenSSL's one-time set-up on the other core while the input is read, then the last block's
+  // transform while the channels are laid out (warm_up_async).
+  const bool dct = s.scheme == kDefaultScheme;
+  auto warm_block = warm_up_async(0, 0, dct, dct);
   ReadOptions ropt;
   ropt.zero_is_gap = !a.keep_zero;
   timing::Scope t_read("pack: read input");
   auto rec = read_recording(a.input, ropt);
   if (!rec) return fail(rec.error());
   t_read.stop();
+  auto warm_last = warm_up_async(dct ? rec->n_frames : 0, 0, dct, dct);
 
   const std::string tmp = temporary_path_for(a.output);
   std::snprintf(g_tmp_path, sizeof g_tmp_path, "%s", tmp.c_str());

@@ -20,11 +20,15 @@ int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
   if (format_from_extension(a.output) == FileFormat::unknown)
     return fail(usage_error(a.output + ": unknown output type (use a .trc, .csv or .c3d name)"));
   if (Status st = check_output_path(a.output, a.force); !st) return fail(st.error());
+  // FFTW's and OpenSSL's one-time set-up on the other core while the archive is opened (warm_up_async).
+  auto warm_block = warm_up_async(0, 0, false, true);
   timing::Scope t_open("unpack: open archive");
   auto reader = ArchiveReader::open(a.archive);
   t_open.stop();
   if (!reader) return fail(reader.error());
   const ArchiveSummary& s = reader->summary();
+  const bool dct = s.layout.scheme == kDefaultScheme;
+  auto warm_last = warm_up_async(dct ? s.n_frames : 0, s.layout.block_frames, false, dct);
   DecodeSelection sel;
   if (!a.markers.empty()) {
     auto m = parse_marker_list(a.markers, s.marker_names);

@@ -3,12 +3,14 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdint>
 #include <cstdlib>
 #include <iterator>
 #include <cstring>
 #include <string>
 
 #include <malloc.h>
+#include <sys/mman.h>
 #include <unistd.h>
 #include <iostream>
 
@@ -18,33 +20,39 @@
 namespace {
 
 // Page faults are what a pack or unpack of a few MB mostly waits on: every first touch of a 4 KiB page costs
-// ~12 us on this project's machine (a VM; 50 MB first touch 150 ms, second pass 2.5 ms). glibc's malloc can
-// ask for transparent huge pages (2 MiB, one fault each) but only through the tunable glibc.malloc.hugetlb,
-// which is read at process start; so mocarc re-executes itself once with it set. choreonet/14.c3d, perf stat,
-// 5 runs: pack 8598 -> 413 faults, 261 -> 132 ms CPU; unpack 3524 -> 825 faults, 126 -> 54 ms CPU.
-// MOCARC_NO_THP=1 turns this off; where exec fails, mocarc simply runs on.
-void reexec_with_huge_pages(int argc, char** argv) {
-  // Only the commands that move a whole recording through memory; --version, --help and inspect stay one exec.
-  static const char* heavy[] = {"pack", "unpack", "verify", "report", "plot", "study"};
-  if (argc < 2 || std::getenv("MOCARC_NO_THP")) return;
-  if (std::none_of(std::begin(heavy), std::end(heavy), [&](const char* c) { return std::strcmp(argv[1], c) == 0; })) return;
-  const char* t = std::getenv("GLIBC_TUNABLES");
-  if (t && std::strstr(t, "glibc.malloc.hugetlb")) return;  // already set (by us or the user): never loops
-  const std::string v = (t && *t) ? std::string(t) + ":glibc.malloc.hugetlb=1" : std::string("glibc.malloc.hugetlb=1");
-  if (::setenv("GLIBC_TUNABLES", v.c_str(), 1) != 0) return;
-  ::execv("/proc/self/exe", argv);
-}
+// ~12 us on this project's machine (a VM; 50 MB first touch 150 ms, second pass 2.5 ms). Transparent huge
+// pages (2 MiB, one fault each) are given, where the kernel's policy is "madvise", to memory advised with
+// MADV_HUGEPAGE. glibc's malloc does that only through the tunable glibc.malloc.hugetlb, read at process start
+// (mocarc used to re-execute itself with it set: 3.5 ms per run). Instead, malloc is told to serve every block
+// from its main heap and keep freed memory; the heap is grown once by kHeapReserve of address space (not memory:
+// pages are allocated when first touched) and that range is advised. perf stat, 15 runs, re-exec -> this:
+// unpack choreonet/14 51.2 -> 43.5 ms, c3dorg/Dance1 30.9 -> 23.2 ms; pack choreonet/14 111.9 -> 108.2 ms.
+// MOCARC_NO_THP=1 turns the advice off. Threads share the main heap (M_ARENA_MAX 1): the codec's threads
+// allocate their buffers once, so the shared lock costs nothing measurable, and their blocks get huge pages too.
+constexpr std::size_t kHeapReserve = std::size_t{512} << 20;
+constexpr std::uintptr_t kHugePage = std::uintptr_t{2} << 20;
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  reexec_with_huge_pages(argc, argv);
+void configure_heap() {
   // Keep freed memory for reuse instead of returning every large buffer to the kernel: a pack allocates and
   // frees several recording-sized arrays, and each fresh mmap costs a page fault per 4 KiB. Measured on
   // choreonet/14.c3d (perf stat, 5 runs): 12866 -> 8638 page faults, 377 -> 210 ms CPU.
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 64 << 20);
+  if (std::getenv("MOCARC_NO_THP")) return;
+  mallopt(M_ARENA_MAX, 1);
+  void* block = std::malloc(kHeapReserve);  // from the heap (below the mmap threshold); freed, it stays there
+  if (!block) return;
+  const auto lo = (reinterpret_cast<std::uintptr_t>(block) + kHugePage - 1) & ~(kHugePage - 1);
+  const auto hi = reinterpret_cast<std::uintptr_t>(::sbrk(0)) & ~(kHugePage - 1);
+  std::free(block);
+  if (hi > lo) ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // advice only: failure is harmless
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  configure_heap();
   CLI::App app{"mocarc: archive optical motion-capture recordings under a guaranteed error bound"};
   app.set_version_flag("--version", "mocarc " MOCARC_VERSION);
   app.require_subcommand(1);

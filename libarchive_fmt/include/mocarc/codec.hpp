@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <future>
 #include <memory>
 #include <span>
 #include <string>
@@ -120,6 +121,13 @@ Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& s
 // error of the first failed part (in request order) is returned.
 Status decode_parallel(const Scheme& scheme, const EncodedLayout& layout, const SegmentFetcher& fetch,
                        const DecodeRequest& req, std::span<double> out, unsigned threads);
+
+// Start-up costs paid once per process, moved to a background thread so that they overlap reading the input:
+// FFTW's planner (its first plan about 3 ms, each further length 1-3 ms) and OpenSSL's SHA-256 (about 2.5 ms on
+// first use). Plans the mocarc-dct transforms of a recording of n_frames (0: not known yet, plans a full block
+// only) in blocks of block_frames (0: the encoder's) in the directions asked for. Changes no result. The
+// future's destructor waits for the work.
+std::future<void> warm_up_async(std::size_t n_frames, std::size_t block_frames, bool forward, bool inverse);
 
 // Error of `decoded` against `channels` on valid samples: per-channel max |d - x| and study eq. 2 rate.
 struct ChannelErrors {

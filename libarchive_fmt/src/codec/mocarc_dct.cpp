@@ -10,11 +10,13 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <future>
 #include <thread>
 
 #include "codec/mocarc_dct_format.hpp"
 #include "codec/parallel.hpp"
 #include "codec/schemes.hpp"
+#include "mocarc/sha256.hpp"
 
 namespace mocarc::detail {
 
@@ -88,6 +90,8 @@ Cutoff choose_cutoff(std::span<const double> coef, std::span<const std::int64_t>
   const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
   for (std::size_t K = 0;; K += (K < 64 ? 4 : 16)) {
     K = std::min(K, L);
+    // bits[] never decreases and the corrections cost >= 0: no later cutoff can beat the best (exact pruning).
+    if (bits[K] >= best.bits) break;
     const double var = (qerr[K] + tail[K]) * inv_n;
     double p = var > 0 ? std::erfc(bound / std::sqrt(2.0 * var)) : 0.0;
     p = std::max(p, 1e-9);
@@ -497,11 +501,18 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     return set;
   }
 
-  // Blocks one after the other, the channels of a block in parallel (drafts, reference candidates, then the
-  // segments of each reference depth): a recording of one block (under 2048 frames) uses every thread too.
+  // Blocks are independent (references stay within a block): with at least two blocks, the blocks run in
+  // parallel, each on one thread; a recording of one block (under 2048 frames) runs the channels of its block in
+  // parallel instead (drafts, reference candidates, then the segments of each reference depth). The bytes do not
+  // depend on the number of threads. choreonet/14.c3d (3 blocks), 0.5 mm, mocarc_bench --threads 2: encode
+  // 50.0 MB/s with the channels of each block in parallel, 64.1 with the blocks in parallel (1 thread: 40).
   auto run = [&] {
     const unsigned threads = std::max(1u, options.threads);
-    for (std::size_t b = 0; b < L.n_blocks; ++b) encode_block(cs, b, L, base_bound, plans, set, kept, threads);
+    if (L.n_blocks >= 2 && threads >= 2) {
+      parallel_for(L.n_blocks, threads, [&](std::size_t b) { encode_block(cs, b, L, base_bound, plans, set, kept, 1); });
+    } else {
+      for (std::size_t b = 0; b < L.n_blocks; ++b) encode_block(cs, b, L, base_bound, plans, set, kept, threads);
+    }
   };
   run();
   std::vector<std::size_t> todo;
@@ -629,3 +640,20 @@ const Scheme& mocarc_dct_scheme() {
 }
 
 }  // namespace mocarc::detail
+
+namespace mocarc {
+
+std::future<void> warm_up_async(std::size_t n_frames, std::size_t block_frames, bool forward, bool inverse) {
+  return std::async(std::launch::async, [=] {
+    (void)sha256_hex(std::span<const std::uint8_t>());  // OpenSSL's one-time set-up
+    const std::size_t bf = block_frames ? block_frames : detail::dct::kDefaultBlockFrames;
+    std::vector<std::size_t> lengths;
+    if (n_frames == 0 || n_frames >= bf) lengths.push_back(bf);
+    if (n_frames % bf != 0) lengths.push_back(n_frames % bf);
+    for (std::size_t n : lengths)
+      for (bool fwd : {true, false})
+        if (fwd ? forward : inverse) detail::dct::prepare_transform(detail::dct::transform_length(n), fwd);
+  });
+}
+
+}  // namespace mocarc

@@ -100,6 +100,10 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
 void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, double base_bound, std::size_t n,
                  std::span<double> out);
 
+// Makes (and keeps) the FFTW plan of the length-n transform in one direction, so that a later forward_dct /
+// inverse_dct of that length on any thread finds it made: planning costs 1-4 ms per length (warm_up_async).
+void prepare_transform(std::size_t n, bool forward);
+
 // Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
 void forward_dct(std::span<const double> x, std::span<double> coef);
 void inverse_dct(std::span<const double> coef, std::span<double> x);

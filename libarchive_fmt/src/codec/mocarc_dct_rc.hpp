@@ -22,15 +22,12 @@ class RangeEncoder {
 
   [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
     const std::uint32_t bound = (range_ >> kProbBits) * p;
-    if (bit == 0) {
-      range_ = bound;
-      p = static_cast<std::uint16_t>(p + (((1u << kProbBits) - p) >> kAdaptShift));
-    } else {
-      low_ += bound;
-      range_ -= bound;
-      p = static_cast<std::uint16_t>(p - (p >> kAdaptShift));
-    }
-    while (range_ < kTop) {
+    const std::uint32_t mask = bit ? ~0u : 0u;
+    low_ += bound & mask;
+    range_ = ((range_ - bound) & mask) | (bound & ~mask);
+    const std::uint32_t q = p;
+    p = static_cast<std::uint16_t>(q + ((((1u << kProbBits) - q) >> kAdaptShift) & ~mask) - ((q >> kAdaptShift) & mask));
+    if (range_ < kTop) {  // at most once (see RangeDecoder::normalize)
       range_ <<= 8;
       shift_low();
     }
@@ -81,23 +78,16 @@ class RangeDecoder {
     for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next_byte();
   }
 
+  // Branch-free on the bit (the caller branches on it anyway): the mispredicted branch is the caller's only.
   [[gnu::always_inline]] unsigned decode_bit(std::uint16_t& p) {
     const std::uint32_t bound = (range_ >> kProbBits) * p;
-    unsigned bit;
-    if (code_ < bound) {
-      range_ = bound;
-      p = static_cast<std::uint16_t>(p + (((1u << kProbBits) - p) >> kAdaptShift));
-      bit = 0;
-    } else {
-      code_ -= bound;
-      range_ -= bound;
-      p = static_cast<std::uint16_t>(p - (p >> kAdaptShift));
-      bit = 1;
-    }
-    while (range_ < kTop) {
-      range_ <<= 8;
-      code_ = (code_ << 8) | next_byte();
-    }
+    const std::uint32_t bit = code_ >= bound ? 1u : 0u;
+    const std::uint32_t mask = 0u - bit;  // all ones for a 1
+    code_ -= bound & mask;
+    range_ = ((range_ - bound) & mask) | (bound & ~mask);
+    const std::uint32_t q = p;
+    p = static_cast<std::uint16_t>(q + ((((1u << kProbBits) - q) >> kAdaptShift) & ~mask) - ((q >> kAdaptShift) & mask));
+    normalize();
     return bit;
   }
   [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) {
@@ -105,16 +95,10 @@ class RangeDecoder {
     while (n_bits > 0) {
       --n_bits;
       range_ >>= 1;
-      unsigned bit = 0;
-      if (code_ >= range_) {
-        code_ -= range_;
-        bit = 1;
-      }
+      const std::uint32_t bit = code_ >= range_ ? 1u : 0u;
+      code_ -= range_ & (0u - bit);
       v = (v << 1) | bit;
-      while (range_ < kTop) {
-        range_ <<= 8;
-        code_ = (code_ << 8) | next_byte();
-      }
+      normalize();
     }
     return v;
   }
@@ -123,6 +107,15 @@ class RangeDecoder {
   bool overrun() const { return overrun_; }
 
  private:
+  // One byte restores range >= 2^24 (spec §5.1 renormalises while range < 2^24; here that is at most once):
+  // probabilities stay in [15, 2033] (Appendix A's values are in [31, 2017]; p -= p >> 4 stops at 15 and
+  // p += (2048 - p) >> 4 at 2033), so a bit leaves range >= (2^24 >> 11) * 15 > 2^16, and a direct bit >= 2^23.
+  [[gnu::always_inline]] void normalize() {
+    if (range_ < kTop) {
+      range_ <<= 8;
+      code_ = (code_ << 8) | next_byte();
+    }
+  }
   std::uint32_t next_byte() {
     if (pos_ < size_) return data_[pos_++];
     overrun_ = true;  // damaged (truncated) segment: feed zeros, the caller reports the error

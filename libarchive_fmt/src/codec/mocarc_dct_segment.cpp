@@ -11,6 +11,12 @@
 namespace mocarc::detail::dct {
 
 static_assert(sizeof(Models) == sizeof(kInitProbs), "Models and its initial table (spec Appendix A) must agree");
+constexpr bool init_probs_in_range() {
+  for (std::uint16_t p : kInitProbs)
+    if (p < 31 || p > 2017) return false;
+  return true;
+}
+static_assert(init_probs_in_range(), "RangeDecoder::normalize renormalises once: it needs initial probabilities in [31, 2017]");
 
 void Models::reset() {
   // Every segment starts from the fixed table of spec Appendix A (independent decoding, spec §5.2).

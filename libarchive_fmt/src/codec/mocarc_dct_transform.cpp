@@ -106,6 +106,19 @@ const EvenPlan& even_plan(std::size_t n, bool forward) {
   return e;
 }
 
+}  // namespace
+
+void prepare_transform(std::size_t n, bool forward) {
+  if (n == 0) return;
+  if (n % 2 == 0) {
+    get_dft_plan(n, forward);
+  } else {
+    get_plan(n, forward ? FFTW_REDFT10 : FFTW_REDFT01);
+  }
+}
+
+namespace {
+
 thread_local AlignedBuffer t_real;
 thread_local AlignedArray<fftw_complex> t_cplx;
 

@@ -15,6 +15,7 @@
 #include "mocarc/archive.hpp"
 #include "mocarc/format.hpp"
 #include "mocarc/sha256.hpp"
+#include "mocarc/timing.hpp"
 
 namespace mocarc {
 
@@ -494,7 +495,7 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
   for (std::size_t m : markers) rec.marker_names.push_back(S.marker_names[m]);
   const std::size_t n = f1 - f0, k = markers.size();
   rec.n_frames = n;
-  rec.xyz.assign(n * k * 3, std::nan(""));
+  rec.xyz.assign(n * k * 3, std::nan(""));  // store_channels below writes every value if the decode runs
   rec.valid.assign(n * k, 0);
   for (std::size_t f = 0; f < n; ++f)
     for (std::size_t i = 0; i < k; ++i) rec.valid[f * k + i] = I.valid[(f0 + f) * nm + markers[i]];
@@ -512,10 +513,13 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
     // and one block); a subset reads only its segments (and their references), one HDF5 read each. If the one
     // read fails (a damaged chunk), the segment-by-segment path runs instead and names the marker.
     std::vector<std::uint8_t> all;
+    timing::Scope t_read("decode: read payload");
     if (whole && S.payload_bytes > 0) {
       all.resize(S.payload_bytes);
       if (H5Dread(I.payload.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, h5::transfer_plist(), all.data()) < 0) all.clear();
     }
+    t_read.stop();
+    timing::Scope t_codec("decode: codec");
     if (!all.empty()) {
       const EncodedLayout& L = S.layout;
       SegmentFetcher from_memory = [&](std::size_t c, std::size_t b) -> Result<std::vector<std::uint8_t>> {
@@ -529,17 +533,17 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
     } else {
       st = I.scheme->decode(S.layout, fetch, req, out);
     }
+    t_codec.stop();
     if (!st) {
       const Error& e = st.error();
       return Error{e.kind, e.message.rfind(I.path, 0) == 0 ? e.message : I.path + ": " + e.message};
     }
-    for (std::size_t i = 0; i < k; ++i)
-      for (std::size_t a = 0; a < 3; ++a)
-        for (std::size_t f = 0; f < n; ++f)
-          if (rec.valid[f * k + i]) rec.xyz[(f * k + i) * 3 + a] = out[(i * 3 + a) * n + f];
+    timing::Scope t_scatter("decode: to frames");
+    store_channels(rec, out);  // out holds rec's channels (i * 3 + a) frame after frame; gaps become NaN
   }
   if (whole) {
     // Attachments describe the whole source file; a partial decode has no use for them (spec §5).
+    timing::Scope t_att("decode: attachments");
     if (with_attachments)
       for (auto& a : I.read_attachments()) {
         if (!a) return a.error();
