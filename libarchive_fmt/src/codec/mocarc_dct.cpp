@@ -54,6 +54,22 @@ inline double coefficient_bits(std::uint64_t a, const std::array<double, kBitsTa
   return a < kBitsTableSize ? table[a] : coefficient_bits_formula(a);
 }
 
+// The same in fixed point (1/1024 bit), for ranking reference candidates: integer sums have no dependent
+// floating-point adds (one per coefficient and candidate: 41 x 41 candidates per axis and block).
+constexpr double kFixedBitsScale = 1024.0;
+const std::array<std::uint32_t, kBitsTableSize>& coefficient_bits_fixed_table() {
+  static const auto table = [] {
+    std::array<std::uint32_t, kBitsTableSize> t{};
+    for (std::size_t i = 0; i < t.size(); ++i)
+      t[i] = static_cast<std::uint32_t>(std::lround(coefficient_bits_formula(i) * kFixedBitsScale));
+    return t;
+  }();
+  return table;
+}
+inline std::uint64_t coefficient_bits_fixed(std::uint64_t a, const std::array<std::uint32_t, kBitsTableSize>& table) {
+  return a < kBitsTableSize ? table[a] : static_cast<std::uint64_t>(std::llround(coefficient_bits_formula(a) * kFixedBitsScale));
+}
+
 struct Cutoff {
   std::size_t k = 0;  // coefficients at or above k are coded as zero
   double bits = 0;    // the estimated size of the block with that cutoff
@@ -72,34 +88,55 @@ struct Cutoff {
 Cutoff choose_cutoff(std::span<const double> coef, std::span<const std::int64_t> q, double tail_after, double step,
                      double bound, std::size_t n, std::size_t N) {
   const std::size_t L = coef.size();
-  thread_local std::vector<double> bits, qerr, tail;
-  bits.resize(L + 1);  // every entry is written below
-  qerr.resize(L + 1);
-  tail.resize(L + 1);
-  bits[0] = qerr[0] = 0.0;
-  const auto& table = coefficient_bits_table();
-  for (std::size_t k = 0; k < L; ++k) {
-    const std::uint64_t a = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);  // |q| < 2^62
-    const double e = std::fabs(coef[k]) - static_cast<double>(a) * step;
-    bits[k + 1] = bits[k] + coefficient_bits(a, table);
-    qerr[k + 1] = qerr[k] + e * e;
-  }
-  tail[L] = tail_after;
-  for (std::size_t k = L; k-- > 0;) tail[k] = tail[k + 1] + coef[k] * coef[k];
-  Cutoff best{L, std::numeric_limits<double>::infinity()};
-  const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
+  // The cutoffs tried: 0, 4, ..., 64, then every 16th, and L. The sums each needs (coefficient bits and
+  // quantization error below it, energy above it) are summed per segment between two of them: independent
+  // short sums instead of three running sums over every coefficient (one dependent add per coefficient each).
+  thread_local std::vector<std::size_t> at;
+  thread_local std::vector<double> seg_bits, seg_qerr, seg_energy;
+  at.clear();
   for (std::size_t K = 0;; K += (K < 64 ? 4 : 16)) {
     K = std::min(K, L);
-    // bits[] never decreases and the corrections cost >= 0: no later cutoff can beat the best (exact pruning).
-    if (bits[K] >= best.bits) break;
-    const double var = (qerr[K] + tail[K]) * inv_n;
+    at.push_back(K);
+    if (K == L) break;
+  }
+  const std::size_t S = at.size();
+  seg_bits.assign(S, 0.0);
+  seg_qerr.assign(S, 0.0);
+  seg_energy.assign(S, 0.0);
+  const auto& table = coefficient_bits_table();
+  for (std::size_t i = 0; i + 1 < S; ++i) {
+    double b = 0, e2 = 0, en = 0;
+    for (std::size_t k = at[i]; k < at[i + 1]; ++k) {
+      const std::uint64_t a = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);  // |q| < 2^62
+      const double e = std::fabs(coef[k]) - static_cast<double>(a) * step;
+      b += coefficient_bits(a, table);
+      e2 += e * e;
+      en += coef[k] * coef[k];
+    }
+    seg_bits[i] = b;
+    seg_qerr[i] = e2;
+    seg_energy[i] = en;
+  }
+  // tail[i]: the energy at and above at[i] (plus the values beyond L), by a suffix sum over the segments.
+  thread_local std::vector<double> tail;
+  tail.assign(S, tail_after);
+  for (std::size_t i = S - 1; i-- > 0;) tail[i] = tail[i + 1] + seg_energy[i];
+  Cutoff best{L, std::numeric_limits<double>::infinity()};
+  const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
+  double bits = 0, qerr = 0;  // below at[i]
+  for (std::size_t i = 0; i < S; ++i) {
+    const std::size_t K = at[i];
+    // bits never decreases and the corrections cost >= 0: no later cutoff can beat the best (exact pruning).
+    if (bits >= best.bits) break;
+    const double var = (qerr + tail[i]) * inv_n;
     double p = var > 0 ? std::erfc(bound / std::sqrt(2.0 * var)) : 0.0;
     p = std::max(p, 1e-9);
     const double per_corr = kCorrBitsFixed + kCorrBitsPerLog * -std::log2(p) +
                             2.0 * std::max(0.0, std::log2(std::sqrt(var) / (2.0 * bound)));
-    const double cost = bits[K] + nn * p * per_corr;
+    const double cost = bits + nn * p * per_corr;
     if (cost < best.bits) best = {K, cost};
-    if (K == L) break;
+    bits += seg_bits[i];
+    qerr += seg_qerr[i];
   }
   return best;
 }
@@ -173,7 +210,8 @@ void draft_segment(std::span<const double> x, std::span<const std::uint8_t> vali
   d.x.resize(n);
   d.q.resize(N);
   for (std::size_t k = 0; k < N; ++k) d.q[k] = quantize(d.coef[k] / step, k == 0);
-  d.tail.assign(N + 1, 0.0);
+  d.tail.resize(N + 1);
+  d.tail[N] = 0.0;
   for (std::size_t k = N; k-- > 0;) d.tail[k] = d.tail[k + 1] + d.coef[k] * d.coef[k];
   d.direct = choose_cutoff(d.coef, d.q, 0.0, step, bound, n, N);
   std::size_t K = 0;
@@ -225,7 +263,7 @@ void choose_references(std::span<SegmentDraft> drafts, std::size_t n, unsigned t
     std::size_t j, r;
     unsigned w;
   };
-  const auto& table = coefficient_bits_table();
+  const auto& fixed = coefficient_bits_fixed_table();
   const std::size_t C = drafts.size();
   // The candidate edges of each channel j, found independently (in parallel), then merged in channel order.
   std::vector<std::vector<Edge>> edges_of(C);
@@ -233,18 +271,19 @@ void choose_references(std::span<SegmentDraft> drafts, std::size_t n, unsigned t
     std::vector<Edge>& edges = edges_of[j];
     const SegmentDraft& dj = drafts[j];
     if (dj.all_gap || dj.qd.empty()) return;
-    thread_local std::vector<std::pair<double, std::size_t>> rank;
-    thread_local std::vector<double> bits_j;
+    thread_local std::vector<std::pair<std::int64_t, std::size_t>> rank;
+    thread_local std::vector<std::uint64_t> bits_j;
     rank.clear();
-    bits_j.resize(dj.q.size() + 1);  // bits_j[k]: estimated bits of j's direct coefficients below k
+    bits_j.resize(dj.q.size() + 1);  // bits_j[k]: estimated bits (fixed point) of j's direct coefficients below k
     bits_j[0] = 0;
-    for (std::size_t k = 0; k < dj.q.size(); ++k) bits_j[k + 1] = bits_j[k] + coefficient_bits(magnitude(dj.q[k]), table);
+    for (std::size_t k = 0; k < dj.q.size(); ++k) bits_j[k + 1] = bits_j[k] + coefficient_bits_fixed(magnitude(dj.q[k]), fixed);
     for (std::size_t r = j % 3; r < C; r += 3) {
       const SegmentDraft& dr = drafts[r];
       if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step) continue;
-      double bits = 0;
-      for (std::size_t k = 0; k < dr.qd.size(); ++k) bits += coefficient_bits(magnitude(dj.q[k] - dr.qd[k]), table);
-      if (bits < bits_j[dr.qd.size()]) rank.emplace_back(bits - bits_j[dr.qd.size()], r);
+      std::uint64_t bits = 0;
+      for (std::size_t k = 0; k < dr.qd.size(); ++k) bits += coefficient_bits_fixed(magnitude(dj.q[k] - dr.qd[k]), fixed);
+      const std::uint64_t own = bits_j[dr.qd.size()];
+      if (bits < own) rank.emplace_back(static_cast<std::int64_t>(bits) - static_cast<std::int64_t>(own), r);
     }
     const std::size_t m = std::min(rank.size(), kCandidates);
     std::partial_sort(rank.begin(), rank.begin() + static_cast<std::ptrdiff_t>(m), rank.end());

@@ -255,8 +255,11 @@ Result<StoredAttachments> compress_attachments(const Recording& rec) {
   }
   // zstd level 19 costs ~0.4 ms per KB: fine for the few KB of a header and parameters, 0.5 s for the 1.2 MB
   // of attachments of mocaprecovery/03_rolling.c3d (68 points, 175 Hz). Above 256 KiB level 8: 13 ms and 7 %
-  // larger there (103380 vs 96489 bytes; Vicon.c3d 1.9 MB: 540585 vs 526840 bytes, 16 vs 353 ms).
-  const int level = all.size() <= (256u << 10) ? 19 : 8;
+  // larger there (103380 vs 96489 bytes; Vicon.c3d 1.9 MB: 540585 vs 526840 bytes, 16 vs 353 ms). From 32 to
+  // 256 KiB level 15 (analog channels of short trials), "write archive" (MOCARC_TIMINGS) and archive bytes:
+  // c3dorg/gait-raw.c3d 155 KB raw, 68-77 -> 29-34 ms, 30503 -> 31032 B; Walk1.c3d 210 KB, 44-48 -> 27-29 ms,
+  // 69088 -> 69712 B; Dance1.c3d 102 KB, 7.5-9 -> 5.5 ms, 38392 -> 38426 B.
+  const int level = all.size() <= (32u << 10) ? 19 : all.size() <= (256u << 10) ? 15 : 8;
   out.z.resize(ZSTD_compressBound(all.size()));
   const std::size_t zn = ZSTD_compress(out.z.data(), out.z.size(), all.data(), all.size(), level);
   if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on the attachments: ") + ZSTD_getErrorName(zn));
