@@ -257,7 +257,8 @@ constexpr unsigned kOtherWeights[] = {8, 12, 14, 18};  // w / 16, besides w = 16
 // Chooses the references of one block (drafts of all channels): greedy on the estimated gain, largest first,
 // each channel either coded directly or predicted from another, without cycles and chains longer than the limit.
 // The gains are estimated against the reference's direct coding (its final coefficients may differ slightly).
-void choose_references(std::span<SegmentDraft> drafts, std::size_t n, unsigned threads) {
+// Only the channels `chans` (all of one axis, or every channel) are drafted and considered.
+void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size_t> chans, std::size_t n, unsigned threads) {
   struct Edge {
     double gain;
     std::size_t j, r;
@@ -267,7 +268,8 @@ void choose_references(std::span<SegmentDraft> drafts, std::size_t n, unsigned t
   const std::size_t C = drafts.size();
   // The candidate edges of each channel j, found independently (in parallel), then merged in channel order.
   std::vector<std::vector<Edge>> edges_of(C);
-  parallel_for(C, threads, [&](std::size_t j) {
+  parallel_for(chans.size(), threads, [&](std::size_t ci) {
+    const std::size_t j = chans[ci];
     std::vector<Edge>& edges = edges_of[j];
     const SegmentDraft& dj = drafts[j];
     if (dj.all_gap || dj.qd.empty()) return;
@@ -407,13 +409,19 @@ class MocarcDct final : public Scheme {
                 std::span<double> out) const override;
 
  private:
-  // Encodes block b of every channel: drafts, references (spec §3.1), segments.
-  void encode_block(const ChannelSet& cs, std::size_t b, const EncodedLayout& L, double base_bound,
+  // Encodes block b of the channels of one axis (c % 3 == axis; kAllAxes: every channel): drafts, references
+  // (spec §3.1: a reference has the same axis, so the axes of a block are independent), segments.
+  static constexpr unsigned kAllAxes = 3;
+  void encode_block(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
                     std::span<const ChannelPlan> plans, EncodedSet& set, std::vector<std::size_t>& kept,
                     unsigned threads) const {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames), n = f1 - f0;
-    std::vector<SegmentDraft> drafts(cs.n_channels);
-    parallel_for(cs.n_channels, threads, [&](std::size_t c) {
+    std::vector<std::size_t> chans;
+    for (std::size_t c = 0; c < cs.n_channels; ++c)
+      if (axis == kAllAxes || c % 3 == axis) chans.push_back(c);
+    std::vector<SegmentDraft> drafts(cs.n_channels);  // indexed by channel; the other axes' stay empty (all gap)
+    parallel_for(chans.size(), threads, [&](std::size_t i) {
+      const std::size_t c = chans[i];
       thread_local std::vector<double> x;
       x.assign(cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0),
                cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f1));
@@ -422,13 +430,11 @@ class MocarcDct final : public Scheme {
       const double bound = segment_bound(base_bound, plans[c].bound_shift);
       draft_segment(x, valid, bound, segment_step(bound, plans[c].step_code), drafts[c]);
     });
-    choose_references(drafts, n, threads);
+    choose_references(drafts, chans, n, threads);
     // References first (spec §3.1): a predicted segment needs its reference's final coefficients.
-    std::vector<std::size_t> order(cs.n_channels), depth(cs.n_channels, 0);
-    for (std::size_t c = 0; c < cs.n_channels; ++c) {
-      order[c] = c;
+    std::vector<std::size_t> order = chans, depth(cs.n_channels, 0);
+    for (std::size_t c : chans)
       for (std::size_t y = c; drafts[y].reference != kNoReference; y = drafts[y].reference) ++depth[c];
-    }
     std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t z) { return depth[a] < depth[z]; });
     std::vector<std::vector<std::int64_t>> final_q(cs.n_channels);
     // One depth after the other; within a depth the segments are independent (their references are done).
@@ -540,17 +546,22 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     return set;
   }
 
-  // Blocks are independent (references stay within a block): with at least two blocks, the blocks run in
-  // parallel, each on one thread; a recording of one block (under 2048 frames) runs the channels of its block in
-  // parallel instead (drafts, reference candidates, then the segments of each reference depth). The bytes do not
-  // depend on the number of threads. choreonet/14.c3d (3 blocks), 0.5 mm, mocarc_bench --threads 2: encode
-  // 50.0 MB/s with the channels of each block in parallel, 64.1 with the blocks in parallel (1 thread: 40).
+  // The axes of a block are independent (a reference is a channel of the same axis in the same block): with at
+  // least two blocks, the (block, axis) parts run in parallel, each on one thread; a recording of one block
+  // (under 2048 frames) runs the channels of each axis in parallel instead (drafts, reference candidates, then
+  // the segments of each reference depth). The bytes do not depend on the number of threads.
+  // choreonet/14.c3d (3 blocks), 0.5 mm, mocarc_bench --threads 2, encode MB/s: the channels of each block in
+  // parallel 50.0, the blocks in parallel 64.1; in a later run
+  // the blocks in parallel 67.1, the (block, axis) parts in parallel 73.0 (runs alternated, medians of 3).
   auto run = [&] {
     const unsigned threads = std::max(1u, options.threads);
     if (L.n_blocks >= 2 && threads >= 2) {
-      parallel_for(L.n_blocks, threads, [&](std::size_t b) { encode_block(cs, b, L, base_bound, plans, set, kept, 1); });
+      parallel_for(3 * L.n_blocks, threads, [&](std::size_t t) {
+        encode_block(cs, t / 3, static_cast<unsigned>(t % 3), L, base_bound, plans, set, kept, 1);
+      });
     } else {
-      for (std::size_t b = 0; b < L.n_blocks; ++b) encode_block(cs, b, L, base_bound, plans, set, kept, threads);
+      for (std::size_t b = 0; b < L.n_blocks; ++b)
+        for (unsigned axis = 0; axis < 3; ++axis) encode_block(cs, b, axis, L, base_bound, plans, set, kept, threads);
     }
   };
   run();
