@@ -76,6 +76,9 @@ Coded run_scheme(const Scheme& s, const ChannelSet& cs, double bound, double& en
   EncodeOptions o;
   o.target = {TargetKind::max_abs_error, bound};
   o.threads = g_threads;
+  // As pack encodes: errors measured on the encoder's own reconstruction, the bound checked after decoding (the
+  // max err column is measured on the decode below, by the decoder unpack uses).
+  o.check_by_decoding = false;
   auto t0 = Clock::now();
   auto enc = s.encode(cs, o);
   enc_s = seconds_since(t0);
@@ -348,10 +351,12 @@ int main(int argc, char** argv) {
         for (std::size_t i = 0; i < cs.x.size(); ++i)
           if (cs.valid[i]) worst = std::max(worst, std::fabs(c.decoded[i] - cs.x[i]) * mm_per_unit);
         const double mb = static_cast<double>(valid) * 4 / 1e6;
-        std::printf("| %s | %s | %.3f | %.1f | %.4f | %.1f | %.1f |\n", name.c_str(),
+        const bool over = name != "zstd19-float32" && worst > bound_mm;
+        std::printf("| %s | %s | %.3f | %.1f | %.4f%s | %.1f | %.1f |\n", name.c_str(),
                     name == "zstd19-float32" ? "lossless" : std::to_string(bound_mm).substr(0, 3).c_str(),
                     static_cast<double>(c.bytes) * 8 / static_cast<double>(valid),
-                    static_cast<double>(valid) * 4 / static_cast<double>(c.bytes), worst, mb / best_e, mb / best_d);
+                    static_cast<double>(valid) * 4 / static_cast<double>(c.bytes), worst, over ? " OVER THE BOUND" : "",
+                    mb / best_e, mb / best_d);
         t.bytes += c.bytes;
         t.coords += valid;
         t.max_err = std::max(t.max_err, worst);

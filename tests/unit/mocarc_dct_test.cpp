@@ -2,6 +2,7 @@
 // decodes equal slices of the full decode, damaged segments are errors, error-rate targets, and the Python
 // reference decoder agrees with the C++ one.
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -296,6 +297,34 @@ TEST(MocarcDct, DecodeIsDeterministic) {
   auto a = decode_all(dct_scheme(), *enc), b = decode_all(dct_scheme(), *enc);
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_EQ(*a, *b);
+}
+
+// Without check_by_decoding the encoder reports its own reconstruction: it must be, bit for bit, what the
+// decoder makes of the bytes (all-gap, gapped and predicted segments, several blocks, a short last block).
+TEST(MocarcDct, OwnReconstructionIsTheDecode) {
+  ChannelSet cs = make_channels(4500, 12, 0.3, 0.05, 21, 500.0);
+  for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[7 * cs.n_frames + f] = 0;  // an all-gap channel
+  for (unsigned threads : {1u, 2u}) {
+    EncodeOptions o;
+    o.target.value = 0.5;
+    o.threads = threads;
+    o.check_by_decoding = false;
+    auto enc = dct_scheme().encode(cs, o);
+    ASSERT_TRUE(enc.ok()) << enc.error().message;
+    std::size_t predicted = 0;
+    for (const auto& seg : enc->segments) predicted += seg.size() > 2 && seg[2] != 0;  // reference field (spec §3.1)
+    EXPECT_GT(predicted, 0u) << "no predicted segment: the test would not cover references";
+    auto dec = decode_all(dct_scheme(), *enc);
+    ASSERT_TRUE(dec.ok());
+    ASSERT_EQ(enc->decoded.size(), dec->size());
+    for (std::size_t i = 0; i < dec->size(); ++i)
+      ASSERT_EQ(std::bit_cast<std::uint64_t>(enc->decoded[i]), std::bit_cast<std::uint64_t>((*dec)[i])) << "value " << i;
+    o.check_by_decoding = true;
+    auto enc2 = dct_scheme().encode(cs, o);
+    ASSERT_TRUE(enc2.ok());
+    EXPECT_EQ(enc->segments, enc2->segments);
+    EXPECT_EQ(enc->max_abs_error, enc2->max_abs_error);
+  }
 }
 
 // Dumps segments and the C++ decode, then runs tests/python/check_mocarc_dct.py (spec/reference_decoder).

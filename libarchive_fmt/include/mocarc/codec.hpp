@@ -50,6 +50,11 @@ struct EncodeOptions {
   std::size_t overlap = 0;          // study scheme: frames shared by consecutive windows (< window)
   Selection select = Selection::frequency;
   unsigned threads = 1;             // worker threads for encoding (channels are independent)
+  // true: the encoder measures its errors by decoding its bytes with the scheme's decoder (decode_all).
+  // false (mocarc-dct): on its own reconstruction, which runs the decoder's arithmetic (spec §7) on the
+  // coefficients and corrections it codes, without parsing the bytes back; for callers that decode the stored
+  // bytes themselves afterwards and check the bound there (pack decodes the file it wrote, as unpack does).
+  bool check_by_decoding = true;
 };
 
 using ParamValue = std::variant<std::int64_t, double, std::string>;

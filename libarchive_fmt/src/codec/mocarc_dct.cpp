@@ -342,13 +342,15 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
 
 // Encodes one drafted segment into bytes whose decode is within `bound_seg` of x on valid samples.
 // ref: the reference's coded coefficients if d.reference is set. Returns the number of non-zero coefficients
-// kept (the study's count; corrections are not coefficients).
+// kept (the study's count; corrections are not coefficients). If `decoded` is not empty (n values), it receives
+// what the decoder makes of the segment: the same reconstruct() and add_corrections() on the same symbols.
 std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> valid, std::span<const std::int64_t> ref,
                            unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
-                           std::vector<std::int64_t>& q) {
+                           std::vector<std::int64_t>& q, std::span<double> decoded) {
   q.clear();
   if (d.all_gap) {
     out.push_back(kAllGapSegment);
+    std::fill(decoded.begin(), decoded.end(), 0.0);  // spec §3: gaps decode as 0
     return 0;
   }
   const std::size_t n = d.x.size(), N = d.coef.size();
@@ -390,6 +392,10 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> 
     if (v != 0) s.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
   }
   write_segment(s, n, out);
+  if (!decoded.empty()) {
+    add_corrections(s, segment_bound(base_bound, s.bound_shift), n, rec);
+    std::copy(rec.begin(), rec.begin() + static_cast<std::ptrdiff_t>(n), decoded.begin());
+  }
   return static_cast<std::size_t>(std::count_if(q.begin(), q.end(), [](std::int64_t v) { return v != 0; }));
 }
 
@@ -448,8 +454,11 @@ class MocarcDct final : public Scheme {
       seg.clear();
       const std::span<const std::int64_t> ref =
           d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
+      const std::span<double> decoded =
+          set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
       kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
-                                                plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c]);
+                                                plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c],
+                                                decoded);
       });
       lo = hi;
     }
@@ -564,13 +573,17 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
         for (unsigned axis = 0; axis < 3; ++axis) encode_block(cs, b, axis, L, base_bound, plans, set, kept, threads);
     }
   };
+  // Without check_by_decoding, encode_segment writes the decoder's values of each segment here.
+  if (!options.check_by_decoding) set.decoded.assign(cs.n_channels * cs.n_frames, 0.0);
   run();
   std::vector<std::size_t> todo;
 
   // The guarantee (issue: "checked after decoding with exactly the decoder unpack uses"): decode everything
-  // through the public decode(), measure, and re-encode offending channels with a finer step.
+  // through the public decode() (or take the decoder's arithmetic on the coded symbols, when the caller decodes
+  // the stored bytes itself), measure, and re-encode offending channels with a finer step.
   for (int attempt = 0;; ++attempt) {
-    auto decoded = decode_all(*this, set, options.threads);
+    Result<std::vector<double>> decoded =
+        options.check_by_decoding ? decode_all(*this, set, options.threads) : Result<std::vector<double>>(std::move(set.decoded));
     if (!decoded) return decoded.error();
     ChannelErrors e = measure_errors(cs, *decoded);
     todo.clear();
@@ -590,6 +603,7 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     // A finer step for the offending channels; everything is re-encoded, since predicted segments depend on
     // their references' coefficients.
     for (std::size_t c : todo) plans[c].step_code = plans[c].step_code > 32 ? plans[c].step_code - 32 : 0;
+    if (!options.check_by_decoding) set.decoded = std::move(*decoded);  // rewritten segment by segment
     run();
   }
   set.coefficients_kept = std::accumulate(kept.begin(), kept.end(), std::uint64_t{0});

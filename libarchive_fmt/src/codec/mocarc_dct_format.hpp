@@ -104,6 +104,10 @@ void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, doubl
 // inverse_dct of that length on any thread finds it made: planning costs 1-4 ms per length (warm_up_async).
 void prepare_transform(std::size_t n, bool forward);
 
+// spec §7: out[frame] += (2 * bound) * c for the segment's corrections (frames < n); reconstruct's last step,
+// shared with the encoder's own reconstruction.
+void add_corrections(const SegmentSymbols& s, double bound, std::size_t n, std::span<double> out);
+
 // Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
 void forward_dct(std::span<const double> x, std::span<double> coef);
 void inverse_dct(std::span<const double> coef, std::span<double> x);

@@ -275,6 +275,10 @@ void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, doubl
   coef.resize(K);
   for (std::size_t k = 0; k < K; ++k) coef[k] = static_cast<double>(q[k]) * step;
   inverse_dct(coef, K, out.first(N));  // coefficients K..N-1 are zero
+  add_corrections(s, bound, n, out);
+}
+
+void add_corrections(const SegmentSymbols& s, double bound, std::size_t n, std::span<double> out) {
   const double corr_step = 2.0 * bound;
   for (const auto& [frame, v] : s.corrections)
     if (frame < n) out[frame] += corr_step * static_cast<double>(v);

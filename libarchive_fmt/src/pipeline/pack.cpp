@@ -69,6 +69,9 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
   eo.overlap = s.overlap;
   eo.select = s.select;
   eo.threads = std::max(1u, s.threads);
+  // The encoder measures its errors on its own reconstruction (the decoder's arithmetic on the coded symbols):
+  // the bound is enforced below on the decode of the file written, by unpack's decoder (spec §5).
+  eo.check_by_decoding = false;
   // The codec works in the recording's units; the bound is in mm. A C3D with integer storage is
   // re-quantised when unpacked to C3D, so that rounding is taken off the bound first.
   const double mm_per_unit = millimetres_per_unit(rec.units);
