@@ -41,7 +41,7 @@ double coefficient_bits_formula(std::uint64_t a) {
   return a == 0 ? kBitsZero : a == 1 ? kBitsOne : kBitsLarger + 2.0 * std::log2(static_cast<double>(a));
 }
 // The same through a table for small a (the same doubles: log2 dominated the encoder's profile).
-constexpr std::size_t kBitsTableSize = 256;
+constexpr std::size_t kBitsTableSize = 4096;  // the DC and low coefficients of a 2048-frame block often pass 256
 const std::array<double, kBitsTableSize>& coefficient_bits_table() {
   static const auto table = [] {
     std::array<double, kBitsTableSize> t{};

@@ -8,6 +8,7 @@
 #include "mocarc/csv.hpp"
 #include "mocarc/files.hpp"
 #include "mocarc/sha256.hpp"
+#include "mocarc/timing.hpp"
 #include "mocarc/trc.hpp"
 
 namespace mocarc {
@@ -29,12 +30,15 @@ static bool looks_like_c3d(const std::vector<std::uint8_t>& b) {
 }
 
 Result<Recording> read_recording(const std::string& path, const ReadOptions& options) {
+  timing::Scope t_bytes("read: file bytes");
   auto bytes = read_file_bytes(path);
   if (!bytes) return bytes.error();
+  t_bytes.stop();
   if (bytes->empty()) return input_error(path + ": the file is empty");
   FileFormat fmt = format_from_extension(path);
   if (looks_like_c3d(*bytes) && fmt != FileFormat::trc && fmt != FileFormat::csv) fmt = FileFormat::c3d;
   Result<Recording> rec = input_error("");
+  timing::Scope t_parse("read: parse");
   const std::string_view text(reinterpret_cast<const char*>(bytes->data()), bytes->size());
   switch (fmt) {
     case FileFormat::trc: rec = parse_trc(text, path, options); break;
@@ -44,9 +48,13 @@ Result<Recording> read_recording(const std::string& path, const ReadOptions& opt
       return input_error(path + ": unknown file type (expected a .trc, .csv or .c3d file)");
   }
   if (!rec) return rec;
+  t_parse.stop();
+  timing::Scope t_sha("read: sha256");
   rec->source.file_name = std::filesystem::path(path).filename().string();
   rec->source.sha256 = sha256_hex(*bytes);
   rec->source.size_bytes = bytes->size();
+  t_sha.stop();
+  timing::Scope t_check("read: consistency");
   std::string why;
   if (!recording_is_consistent(*rec, &why)) return input_error(path + ": " + why);
   return rec;
