@@ -9,4 +9,4 @@ target_include_directories(archive_fmt
 target_link_libraries(archive_fmt
   PRIVATE mocarc_warnings mocarc_deps)
 target_compile_definitions(archive_fmt PRIVATE MOCARC_VERSION="${PROJECT_VERSION}" ${HDF5_DEFINITIONS})
-target_compile_options(archive_fmt PRIVATE $<$<CONFIG:Release>:-falign-loops=32 -falign-functions=64>)
+target_compile_options(archive_fmt PRIVATE $<$<CONFIG:Release>:-falign-loops=32 -falign-functions=64> -g)

@@ -13,7 +13,7 @@ namespace {
 struct UnpackArgs {
   std::string archive, output, markers;
   double from_s = 0, to_s = 0;
-  bool force = false, json = false;
+  bool force = false, json = false, sync = false;
 };
 
 int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
@@ -50,7 +50,7 @@ int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
   if (!rec) return fail(rec.error());
   t_decode.stop();
   timing::Scope t_write("unpack: write output");
-  if (Status st = write_recording(*rec, a.output); !st) return fail(st.error());
+  if (Status st = write_recording(*rec, a.output, a.sync); !st) return fail(st.error());
   t_write.stop();
   if (a.json) {
     Json j = {{"archive", a.archive}, {"output", a.output}, {"markers", rec->n_markers()}, {"frames", rec->n_frames},
@@ -74,6 +74,10 @@ void add_unpack(CLI::App& app, int& rc) {
   sub->add_option("--from", a->from_s, "start time in seconds from the first frame");
   sub->add_option("--to", a->to_s, "end time in seconds from the first frame (exclusive)");
   sub->add_flag("-f,--force", a->force, "overwrite an existing output");
+  // The archive is what must survive a crash (pack flushes it); an unpacked recording can be made again, so by
+  // default it is only renamed into place, as gzip -d and tar x leave theirs (fsync of choreonet/14's 3.3 MB C3D:
+  // 4.5-4.9 ms of a 41 ms unpack, strace -T).
+  sub->add_flag("--sync", a->sync, "flush the output to disk before renaming it into place");
   sub->add_flag("--json", a->json, "print the result as JSON");
   sub->callback([a, sub, &rc] { rc = run_unpack(*a, *sub); });
 }

@@ -24,7 +24,8 @@ FileFormat format_from_extension(const std::string& path);
 Result<Recording> read_recording(const std::string& path, const ReadOptions& options = {});
 
 // Writes `rec` to `path` in the format its extension names. Does not check for existing files
-// (the tools do that) and writes through a temporary file renamed into place.
-Status write_recording(const Recording& rec, const std::string& path);
+// (the tools do that) and writes through a temporary file renamed into place, flushed to disk first if `sync`
+// (commit_temporary).
+Status write_recording(const Recording& rec, const std::string& path, bool sync = true);
 
 }  // namespace mocarc

@@ -61,11 +61,9 @@ inline unsigned coefficient_band(std::size_t k) {
 }
 // spec §6.1: class of the two previous magnitudes' sum.
 inline unsigned magnitude_class(std::uint64_t s) {
-  if (s <= 2) return static_cast<unsigned>(s);
-  if (s <= 4) return 3;
-  if (s <= 8) return 4;
-  if (s <= 16) return 5;
-  return 6;
+  // s <= 2: s; <= 4: 3; <= 8: 4; <= 16: 5; else 6 (a table: the branches were mispredicted in the decoder)
+  static constexpr std::uint8_t kClass[17] = {0, 1, 2, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 5, 5, 5, 5};
+  return s <= 16 ? kClass[s] : 6u;
 }
 
 // What one segment holds once entropy-decoded (spec §4).

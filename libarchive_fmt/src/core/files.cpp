@@ -46,8 +46,8 @@ static bool fsync_path(const std::string& path, bool directory) {
   return ok;
 }
 
-Status commit_temporary(const std::string& tmp_path, const std::string& final_path) {
-  if (!fsync_path(tmp_path, false)) {
+Status commit_temporary(const std::string& tmp_path, const std::string& final_path, bool sync) {
+  if (sync && !fsync_path(tmp_path, false)) {
     const std::string why = std::strerror(errno);
     std::remove(tmp_path.c_str());
     return output_error(final_path + ": cannot flush the temporary file to disk: " + why);
@@ -57,13 +57,14 @@ Status commit_temporary(const std::string& tmp_path, const std::string& final_pa
     std::remove(tmp_path.c_str());
     return output_error(final_path + ": cannot move the finished file into place: " + why);
   }
+  if (!sync) return {};
   std::string dir = fs::path(final_path).parent_path().string();
   if (dir.empty()) dir = ".";
   fsync_path(dir, true);  // best effort: some file systems refuse fsync on directories
   return {};
 }
 
-Status write_file_atomic(const std::string& final_path, std::span<const std::uint8_t> bytes) {
+Status write_file_atomic(const std::string& final_path, std::span<const std::uint8_t> bytes, bool sync) {
   const std::string tmp = temporary_path_for(final_path);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
@@ -76,7 +77,7 @@ Status write_file_atomic(const std::string& final_path, std::span<const std::uin
       return output_error(final_path + ": write failed (disk full?)");
     }
   }
-  return commit_temporary(tmp, final_path);
+  return commit_temporary(tmp, final_path, sync);
 }
 
 }  // namespace mocarc

@@ -60,20 +60,20 @@ Result<Recording> read_recording(const std::string& path, const ReadOptions& opt
   return rec;
 }
 
-Status write_recording(const Recording& rec, const std::string& path) {
+Status write_recording(const Recording& rec, const std::string& path, bool sync) {
   switch (format_from_extension(path)) {
     case FileFormat::trc: {
       const std::string text = format_trc(rec);
-      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), sync);
     }
     case FileFormat::csv: {
       const std::string text = format_csv(rec);
-      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), sync);
     }
     case FileFormat::c3d: {
       auto bytes = format_c3d(rec);
       if (!bytes) return bytes.error();
-      return write_file_atomic(path, *bytes);
+      return write_file_atomic(path, *bytes, sync);
     }
     case FileFormat::unknown: break;
   }
