@@ -5,6 +5,7 @@
 #include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -87,6 +88,13 @@ inline Int128 predict_coefficient(std::int64_t ref, unsigned weight) {
   constexpr std::int64_t kFast = std::int64_t{1} << 54;  // |w * ref + 8| < 2^63: 64-bit arithmetic is exact
   if (ref < kFast && ref > -kFast) return (ref * static_cast<std::int64_t>(weight) + (1 << (kWeightShift - 1))) >> kWeightShift;
   return (static_cast<Int128>(ref) * weight + (1 << (kWeightShift - 1))) >> kWeightShift;  // arithmetic shift
+}
+// The same as a double (the encoder's residuals): through int64 where it fits, the same rounding as from
+// __int128 without libgcc's __floattidf (17 % of the encoder's residual() in callgrind on choreonet/15).
+inline double predict_coefficient_double(std::int64_t ref, unsigned weight) {
+  const Int128 v = predict_coefficient(ref, weight);
+  constexpr Int128 kLo = std::numeric_limits<std::int64_t>::min(), kHi = std::numeric_limits<std::int64_t>::max();
+  return v >= kLo && v <= kHi ? static_cast<double>(static_cast<std::int64_t>(v)) : static_cast<double>(v);
 }
 // spec §3.1: the coefficients of a segment, q[k] = pred[k] + d[k] for k < max(K, K_ref) (q = d without a
 // reference). ref_q is the reference segment's q (empty without one). Fails if some |q[k]| >= 2^62.
