@@ -257,7 +257,7 @@ constexpr unsigned kOtherWeights[] = {8, 12, 14, 18};  // w / 16, besides w = 16
 // Chooses the references of one block (drafts of all channels): greedy on the estimated gain, largest first,
 // each channel either coded directly or predicted from another, without cycles and chains longer than the limit.
 // The gains are estimated against the reference's direct coding (its final coefficients may differ slightly).
-// Only the channels `chans` (all of one axis, or every channel) are drafted and considered.
+// Only the channels `chans` (all of one axis) are drafted and considered.
 void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size_t> chans, std::size_t n, unsigned threads) {
   struct Edge {
     double gain;
@@ -281,7 +281,7 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
     for (std::size_t k = 0; k < dj.q.size(); ++k) bits_j[k + 1] = bits_j[k] + coefficient_bits_fixed(magnitude(dj.q[k]), fixed);
     // rank holds the best kCandidates so far, sorted by (value, r). A candidate's sum only grows, and a later r
     // ranks after an equal value, so its sum stops as soon as it cannot enter them (the same candidates as a
-    // full sum of every r; choreonet/15: 15 % fewer instructions in the encoder, callgrind).
+    // full sum of every r; choreonet/15 at 0.5 mm: 120 -> 76 M instructions in this function, callgrind).
     for (std::size_t r = j % 3; r < C; r += 3) {
       const SegmentDraft& dr = drafts[r];
       if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step) continue;
@@ -426,16 +426,15 @@ class MocarcDct final : public Scheme {
                 std::span<double> out) const override;
 
  private:
-  // Encodes block b of the channels of one axis (c % 3 == axis; kAllAxes: every channel): drafts, references
-  // (spec §3.1: a reference has the same axis, so the axes of a block are independent), segments.
-  static constexpr unsigned kAllAxes = 3;
+  // Encodes block b of the channels of one axis (c % 3 == axis): drafts, references (spec §3.1: a reference
+  // has the same axis, so the axes of a block are independent), segments.
   void encode_block(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
                     std::span<const ChannelPlan> plans, EncodedSet& set, std::vector<std::size_t>& kept,
                     unsigned threads) const {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames), n = f1 - f0;
     std::vector<std::size_t> chans;
     for (std::size_t c = 0; c < cs.n_channels; ++c)
-      if (axis == kAllAxes || c % 3 == axis) chans.push_back(c);
+      if (c % 3 == axis) chans.push_back(c);
     std::vector<SegmentDraft> drafts(cs.n_channels);  // indexed by channel; the other axes' stay empty (all gap)
     parallel_for(chans.size(), threads, [&](std::size_t i) {
       const std::size_t c = chans[i];
@@ -571,8 +570,8 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   // (under 2048 frames) runs the channels of each axis in parallel instead (drafts, reference candidates, then
   // the segments of each reference depth). The bytes do not depend on the number of threads.
   // choreonet/14.c3d (3 blocks), 0.5 mm, mocarc_bench --threads 2, encode MB/s: the channels of each block in
-  // parallel 50.0, the blocks in parallel 64.1; in a later run
-  // the blocks in parallel 67.1, the (block, axis) parts in parallel 73.0 (runs alternated, medians of 3).
+  // parallel 50.0, the blocks in parallel 64.1; in a later run the blocks in parallel 67.1, the (block, axis)
+  // parts in parallel 73.0 (runs alternated, medians of 3).
   auto run = [&] {
     const unsigned threads = std::max(1u, options.threads);
     if (L.n_blocks >= 2 && threads >= 2) {
