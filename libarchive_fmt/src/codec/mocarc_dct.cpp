@@ -565,16 +565,18 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     return set;
   }
 
-  // The axes of a block are independent (a reference is a channel of the same axis in the same block): with at
-  // least two blocks, the (block, axis) parts run in parallel, each on one thread; a recording of one block
-  // (under 2048 frames) runs the channels of each axis in parallel instead (drafts, reference candidates, then
-  // the segments of each reference depth). The bytes do not depend on the number of threads.
+  // The axes of a block are independent (a reference is a channel of the same axis in the same block): the
+  // (block, axis) parts run in parallel, each on one thread, when there are at least as many parts as threads;
+  // else the parts run one after the other with the channels of each in parallel (drafts, reference candidates,
+  // then the segments of each reference depth). The bytes do not depend on the number of threads.
   // choreonet/14.c3d (3 blocks), 0.5 mm, mocarc_bench --threads 2, encode MB/s: the channels of each block in
   // parallel 50.0, the blocks in parallel 64.1; in a later run the blocks in parallel 67.1, the (block, axis)
-  // parts in parallel 73.0 (runs alternated, medians of 3).
+  // parts in parallel 73.0 (runs alternated, medians of 3). One block (under 2048 frames), pack, medians of 25
+  // alternated runs: the channels of each axis in parallel -> the three axes in parallel, mm_tg_03_1.c3d
+  // 42.2 -> 40.0 ms, Dance1.c3d 40.4 -> 38.0 ms, mm_hez_03_1.c3d 46.1 -> 43.4 ms.
   auto run = [&] {
     const unsigned threads = std::max(1u, options.threads);
-    if (L.n_blocks >= 2 && threads >= 2) {
+    if (threads >= 2 && 3 * L.n_blocks >= threads) {
       parallel_for(3 * L.n_blocks, threads, [&](std::size_t t) {
         encode_block(cs, t / 3, static_cast<unsigned>(t % 3), L, base_bound, plans, set, kept, 1);
       });
