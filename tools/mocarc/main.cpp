@@ -27,8 +27,8 @@ namespace {
 // from its main heap and keep freed memory; the heap is grown once by kHeapReserve of address space (not memory:
 // pages are allocated when first touched) and that range is advised. perf stat, 15 runs, re-exec -> this:
 // unpack choreonet/14 51.2 -> 43.5 ms, c3dorg/Dance1 30.9 -> 23.2 ms; pack choreonet/14 111.9 -> 108.2 ms.
-// MOCARC_NO_THP=1 turns the advice off. Threads share the main heap (M_ARENA_MAX 1): the codec's threads
-// allocate their buffers once, so the shared lock costs nothing measurable, and their blocks get huge pages too.
+// MOCARC_NO_THP=1 turns the advice off. Threads share the main heap (M_ARENA_MAX 1), so their blocks get huge
+// pages too: with two arenas unpack of choreonet/14 took 46.0 ms instead of 41.0 (medians of 48 alternated runs).
 constexpr std::size_t kHeapReserve = std::size_t{512} << 20;
 constexpr std::uintptr_t kHugePage = std::uintptr_t{2} << 20;
 
