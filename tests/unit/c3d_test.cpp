@@ -3,8 +3,11 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
+#include <optional>
 #include <random>
 
+#include "io/c3d_detail.hpp"
 #include "mocarc/c3d.hpp"
 #include "mocarc/files.hpp"
 #include "test_support.hpp"
@@ -439,3 +442,17 @@ TEST(C3d, DecScaleAndRateDecode) {
 }
 
 }  // namespace mocarc
+
+// A float parameter used as a count can hold anything; converting NaN, a negative or 4.7e22 to an integer is
+// undefined behaviour (fuzz_c3d found POINT:USED = 4.66726e+22). as_count turns those into "not a count".
+TEST(C3d, ParameterCountsOutOfRangeAreNotCounts) {
+  using mocarc::c3d_detail::as_count;
+  const double inf = std::numeric_limits<double>::infinity();
+  for (double bad : {std::nan(""), -3.0, -0.5, 4.66726e22, 1e300, inf, -inf, 9007199254740994.0})
+    EXPECT_FALSE(as_count(bad).has_value()) << bad;
+  EXPECT_FALSE(as_count(std::nullopt).has_value());
+  EXPECT_EQ(as_count(41.0), std::optional<std::size_t>(41));
+  EXPECT_EQ(as_count(0.0), std::optional<std::size_t>(0));
+  EXPECT_EQ(as_count(3.7), std::optional<std::size_t>(3));  // truncated, as the reader always did
+  EXPECT_EQ(as_count(9007199254740992.0), std::optional<std::size_t>(9007199254740992ull));
+}

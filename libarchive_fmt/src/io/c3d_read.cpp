@@ -59,7 +59,8 @@ std::string lower_trim(std::string s) {
   return out;
 }
 
-bool is_whole_number(double v) { return std::isfinite(v) && v >= 0 && v == std::floor(v); }
+// (at most 2^53: larger values would not convert to an integer type safely, and no file has that many frames)
+bool is_whole_number(double v) { return std::isfinite(v) && v >= 0 && v <= 9007199254740992.0 && v == std::floor(v); }
 
 Attachment make_attachment(std::string name, std::string description, std::vector<std::uint8_t> bytes) {
   Attachment a;
@@ -128,11 +129,15 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
 
   // Points.
   std::size_t points = points_h;
-  if (auto u = params.number("POINT", "USED", 0, true)) {
-    points = static_cast<std::size_t>(*u);
+  const auto used_raw = params.number("POINT", "USED", 0, true);
+  if (auto u = as_count(used_raw)) {
+    points = *u;
     if (points != points_h)
       warn("The header says " + std::to_string(points_h) + " points per frame but POINT:USED says " +
            std::to_string(points) + "; using POINT:USED.");
+  } else if (used_raw) {
+    warn("POINT:USED is " + fmt_g(*used_raw) + ", not a count; using the header's point count " +
+         std::to_string(points_h) + ".");
   } else {
     warn("POINT:USED is missing; using the header's point count " + std::to_string(points_h) + ".");
   }
@@ -170,7 +175,7 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
   };
   std::size_t data_block = data_start_h;
   if (auto d = params.number("POINT", "DATA_START", 0, true)) {
-    const auto pd = static_cast<std::size_t>(*d);
+    const std::size_t pd = as_count(d).value_or(0);  // 0 (never a usable block) for a value that is not a count
     if (pd != data_start_h) {
       if (plausible_start(pd)) {
         warn("The header's data start block " + std::to_string(data_start_h) + " differs from POINT:DATA_START " +
@@ -198,7 +203,7 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
   {
     const auto au = params.number("ANALOG", "USED", 0, true);
     const auto ar = params.number("ANALOG", "RATE");
-    if (au) analog_used = static_cast<std::size_t>(*au);
+    if (auto n = as_count(au)) analog_used = *n;
     if (ar && std::isfinite(*ar) && *ar >= 0) analog_rate = *ar;
     if (au && *au == 0) {
       analog_spf = analog_total_h == 0 ? analog_spf_h : 0;
@@ -299,7 +304,7 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
       if (first_h != 0 && *ts != static_cast<double>(first_h) && *ts <= 65535)
         warn("The header's first frame " + std::to_string(first_h) + " differs from TRIAL:ACTUAL_START_FIELD " +
              fmt_g(*ts, 12) + "; using TRIAL:ACTUAL_START_FIELD.");
-      first_frame = static_cast<std::int64_t>(*ts);
+      if (std::isfinite(*ts) && std::fabs(*ts) <= 9007199254740992.0) first_frame = static_cast<std::int64_t>(*ts);
     }
   }
 
@@ -413,8 +418,8 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
     const Param* times = params.find("EVENT", "TIMES");
     const auto labels = params.strings_continued("EVENT", "LABELS");
     const auto contexts = params.strings_continued("EVENT", "CONTEXTS");
-    if (used && *used > 0 && times) {
-      std::size_t n = static_cast<std::size_t>(*used);
+    if (used && *used > 0 && as_count(used) && times) {
+      std::size_t n = *as_count(used);
       const std::size_t have = params.count(*times) / 2;
       if (have < n) {
         warn("EVENT:USED says " + std::to_string(n) + " events but EVENT:TIMES holds " + std::to_string(have) + ".");

@@ -70,7 +70,7 @@ std::optional<Original> original_layout(const Recording& rec) {
   if (!std::isfinite(o.scale) || o.scale == 0.0) return std::nullopt;
   o.is_float = o.scale < 0;
   std::size_t points = get_u16(o.header->bytes.data() + 2, o.proc);
-  if (auto u = params.number("POINT", "USED", 0, true)) points = static_cast<std::size_t>(*u);
+  if (auto u = as_count(params.number("POINT", "USED", 0, true))) points = *u;
   const std::size_t wb = o.is_float ? 4 : 2;
   if (points != rec.n_markers() || o.word4->bytes.size() != rec.n_frames * points * wb) return std::nullopt;
   if (rec.n_frames == 0) {
