@@ -207,15 +207,19 @@ struct Layout {
 // the parameters win). `header` is the 512-byte header block.
 double choose_scale(const Params& params, const std::uint8_t* header, Processor proc, bool* from_params);
 
-// Trims spaces, NULs, tabs and CR/LF on the right.
-// A parameter value used as a count or a block number. A float parameter can hold anything (NaN, -3, 4.7e22)
-// and converting such a value to an integer type is undefined behaviour (found by fuzz_c3d): nullopt unless it is
-// finite and in [0, 2^53]; a fraction is truncated, as before.
+// The largest magnitude a parameter value may have to be converted to an integer type (2^53: every integer up
+// to it is exact in a double). A float parameter can hold anything (NaN, -3, 4.7e22), and converting such a
+// value to an integer type is undefined behaviour (found by fuzz_c3d).
+inline constexpr double kMaxIntegerParam = 9007199254740992.0;
+
+// A parameter value used as a count or a block number: nullopt unless finite and in [0, kMaxIntegerParam]; a
+// fraction is truncated, as before.
 inline std::optional<std::size_t> as_count(std::optional<double> v) {
-  if (!v || !std::isfinite(*v) || *v < 0 || *v > 9007199254740992.0) return std::nullopt;
+  if (!v || !std::isfinite(*v) || *v < 0 || *v > kMaxIntegerParam) return std::nullopt;
   return static_cast<std::size_t>(*v);
 }
 
+// Trims spaces, NULs, tabs and CR/LF on the right.
 inline std::string rtrim(std::string s) {
   while (!s.empty() && (s.back() == ' ' || s.back() == '\0' || s.back() == '\t' || s.back() == '\r' ||
                         s.back() == '\n'))

@@ -59,8 +59,7 @@ std::string lower_trim(std::string s) {
   return out;
 }
 
-// (at most 2^53: larger values would not convert to an integer type safely, and no file has that many frames)
-bool is_whole_number(double v) { return std::isfinite(v) && v >= 0 && v <= 9007199254740992.0 && v == std::floor(v); }
+bool is_whole_number(double v) { return std::isfinite(v) && v >= 0 && v <= kMaxIntegerParam && v == std::floor(v); }
 
 Attachment make_attachment(std::string name, std::string description, std::vector<std::uint8_t> bytes) {
   Attachment a;
@@ -304,7 +303,7 @@ Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::s
       if (first_h != 0 && *ts != static_cast<double>(first_h) && *ts <= 65535)
         warn("The header's first frame " + std::to_string(first_h) + " differs from TRIAL:ACTUAL_START_FIELD " +
              fmt_g(*ts, 12) + "; using TRIAL:ACTUAL_START_FIELD.");
-      if (std::isfinite(*ts) && std::fabs(*ts) <= 9007199254740992.0) first_frame = static_cast<std::int64_t>(*ts);
+      if (std::isfinite(*ts) && std::fabs(*ts) <= kMaxIntegerParam) first_frame = static_cast<std::int64_t>(*ts);
     }
   }
 
