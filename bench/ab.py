@@ -4,11 +4,13 @@ and prints the median of each. On this project's VM the same run varies by 10-30
 measured now and an "after" measured later compare the VM, not the change.
 
   bench/ab.py wall ROUNDS PER BIN_A BIN_B ... -- ARGS...
-      wall-clock milliseconds of `BIN ARGS...` (e.g. two builds of mocarc: pack FILE -o OUT --force)
+      wall-clock milliseconds of `BIN ARGS...` (e.g. two builds of mocarc: pack FILE -o OUT --force), and the
+      median CPU milliseconds (user + system) of the same runs
   bench/ab.py bench ROUNDS BIN_A BIN_B ... -- ARGS...
       mocarc_bench: the first mocarc-dct row's encode and decode MB/s (e.g. --only 14.c3d --bounds 0.5
       --methods mocarc-dct --repeat 3)
 """
+import resource
 import statistics
 import subprocess
 import sys
@@ -34,13 +36,17 @@ def main(argv):
     if len(bins) < 2:
         usage()
     samples = {b: [] for b in bins}
+    cpu = {b: [] for b in bins}  # user + system milliseconds of each wall run
     for _ in range(rounds):
         for b in bins:
             for _ in range(per):
                 if mode == "wall":
+                    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     t = time.perf_counter()
                     subprocess.run([b] + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
                     samples[b].append((time.perf_counter() - t) * 1e3)
+                    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    cpu[b].append((r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime) * 1e3)
                     continue
                 out = subprocess.run([b] + args, capture_output=True, text=True, check=False).stdout
                 row = next((l for l in out.splitlines() if l.startswith("| mocarc-dct")), None)
@@ -52,7 +58,8 @@ def main(argv):
         v = samples[b]
         if mode == "wall":
             v.sort()
-            print(f"{b}: median {statistics.median(v):.2f} ms, p25 {v[len(v) // 4]:.2f}, min {v[0]:.2f}, n={len(v)}")
+            print(f"{b}: median {statistics.median(v):.2f} ms, p25 {v[len(v) // 4]:.2f}, min {v[0]:.2f}, n={len(v)}; "
+                  f"CPU median {statistics.median(cpu[b]):.1f} ms")
         else:
             enc, dec = [e for e, _ in v], [d for _, d in v]
             print(f"{b}: encode median {statistics.median(enc):.1f} MB/s {enc}, "

@@ -72,8 +72,9 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : 2;
   }
   if (mocarc::timing::enabled()) {
-    for (const auto& [phase, seconds] : mocarc::timing::recorded())
-      std::fprintf(stderr, "timing %-28s %9.3f ms\n", phase.c_str(), seconds * 1e3);
+    for (const auto& p : mocarc::timing::recorded())
+      std::fprintf(stderr, "timing %-28s %9.3f ms  resident %5.1f MB, malloc %5.1f MB\n", p.name.c_str(), p.seconds * 1e3,
+                   static_cast<double>(p.resident_bytes) / 1e6, static_cast<double>(p.in_use_bytes) / 1e6);
   }
   return rc;
 }

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstddef>
 #include <string>
 #include <utility>
 #include <vector>
@@ -11,10 +12,16 @@
 namespace mocarc::timing {
 
 bool enabled();
-// Appends (phase, seconds). Thread-safe.
+struct Phase {
+  std::string name;
+  double seconds = 0;
+  std::size_t resident_bytes = 0;  // the process's resident memory when the phase ended (/proc/self/statm)
+  std::size_t in_use_bytes = 0;    // malloc's bytes allocated then (glibc mallinfo2)
+};
+// Appends the phase with its duration and the memory in use now. Thread-safe.
 void record(const char* phase, double seconds);
 // The phases recorded so far, in order.
-std::vector<std::pair<std::string, double>> recorded();
+std::vector<Phase> recorded();
 
 // Times a scope: records (phase, elapsed) when destroyed or when stop() is called, if timing is enabled.
 class Scope {

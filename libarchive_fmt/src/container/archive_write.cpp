@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <memory>
 #include <filesystem>
 #include <set>
 #include <string_view>
@@ -184,11 +185,39 @@ struct StoredAttachments {
   std::vector<std::uint32_t> lanes;  // [A, 2]: (w, L) per attachment
 };
 
-std::size_t zstd_size(const std::vector<std::uint8_t>& b, int level) {
-  std::vector<std::uint8_t> z(ZSTD_compressBound(b.size()));
-  const std::size_t n = ZSTD_compress(z.data(), z.size(), b.data(), b.size(), level);
-  return ZSTD_isError(n) ? SIZE_MAX : n;
-}
+// One zstd context for all of an archive's attachment frames (the lane-delta trials and the stored frame), so
+// that its tables are allocated once, with hash and chain tables of at most 2^17 and 2^16 entries. At level 8
+// the defaults for inputs above 256 KiB are 2^20 and 2^19: a 6.8 MB context instead of 1.3 MB, which a pack
+// pays for in fresh pages (~1 ms per MB on this project's VM). Level 8 frames of the attachments, default
+// tables -> capped: choreonet/14.c3d (0.8 MB of all-zero fourth words) 618 -> 618 bytes, 03_rolling.c3d
+// 123159 -> 123149, 85_12.c3d 1036 -> 1036; "pack: write archive" RSS growth of choreonet/14 9.2 -> 2.9 MB.
+class AttachmentCompressor {
+ public:
+  AttachmentCompressor() : cctx_(ZSTD_createCCtx(), ZSTD_freeCCtx) {}
+  // The zstd frame of b at the level, or an error text.
+  Result<std::vector<std::uint8_t>> compress(const std::vector<std::uint8_t>& b, int level) {
+    ZSTD_CCtx* c = cctx_.get();
+    if (!c) return output_error("zstd: out of memory");
+    ZSTD_CCtx_reset(c, ZSTD_reset_session_and_parameters);
+    std::vector<std::uint8_t> z(ZSTD_compressBound(b.size()));
+    std::size_t n = ZSTD_CCtx_setParameter(c, ZSTD_c_compressionLevel, level);
+    // (zstd shrinks both for small inputs, below these caps, as it does without them)
+    if (!ZSTD_isError(n)) n = ZSTD_CCtx_setParameter(c, ZSTD_c_hashLog, kHashLog);
+    if (!ZSTD_isError(n)) n = ZSTD_CCtx_setParameter(c, ZSTD_c_chainLog, kChainLog);
+    if (!ZSTD_isError(n)) n = ZSTD_compress2(c, z.data(), z.size(), b.data(), b.size());
+    if (ZSTD_isError(n)) return output_error(std::string("zstd failed on the attachments: ") + ZSTD_getErrorName(n));
+    z.resize(n);
+    return z;
+  }
+  std::size_t size(const std::vector<std::uint8_t>& b, int level) {
+    auto z = compress(b, level);
+    return z ? z->size() : SIZE_MAX;
+  }
+
+ private:
+  static constexpr int kHashLog = 17, kChainLog = 16;  // level 3's own for large inputs
+  std::unique_ptr<ZSTD_CCtx, std::size_t (*)(ZSTD_CCtx*)> cctx_;
+};
 
 // The lane-delta transform of spec §3.4: words of w bytes (little-endian) in rows of L lanes; each word minus
 // the one a row above it (mod 2^(8w)), then stored byte plane by byte plane, lane by lane, row by row.
@@ -237,6 +266,7 @@ Result<StoredAttachments> compress_attachments(const Recording& rec) {
   if (attachments.empty()) return out;
   std::vector<std::uint8_t> all;
   std::set<std::string> names;
+  AttachmentCompressor zstd;
   for (const Attachment& a : attachments) {
     if (a.name.empty() || !names.insert(a.name).second)
       return output_error("attachment name '" + a.name + "' is empty or repeated");
@@ -244,7 +274,7 @@ Result<StoredAttachments> compress_attachments(const Recording& rec) {
     if (w) {
       // Kept only where it pays (judged at a fast zstd level: the final frame is level 19 or 8, below).
       std::vector<std::uint8_t> t = lane_delta(a.bytes, w, lanes);
-      if (zstd_size(t, 3) < zstd_size(a.bytes, 3)) {
+      if (zstd.size(t, 3) < zstd.size(a.bytes, 3)) {
         all.insert(all.end(), t.begin(), t.end());
         out.lanes.insert(out.lanes.end(), {static_cast<std::uint32_t>(w), static_cast<std::uint32_t>(lanes)});
         continue;
@@ -260,10 +290,9 @@ Result<StoredAttachments> compress_attachments(const Recording& rec) {
   // c3dorg/gait-raw.c3d 155 KB raw, 68-77 -> 29-34 ms, 30503 -> 31032 B; Walk1.c3d 210 KB, 44-48 -> 27-29 ms,
   // 69088 -> 69712 B; Dance1.c3d 102 KB, 7.5-9 -> 5.5 ms, 38392 -> 38426 B.
   const int level = all.size() <= (32u << 10) ? 19 : all.size() <= (256u << 10) ? 15 : 8;
-  out.z.resize(ZSTD_compressBound(all.size()));
-  const std::size_t zn = ZSTD_compress(out.z.data(), out.z.size(), all.data(), all.size(), level);
-  if (ZSTD_isError(zn)) return output_error(std::string("zstd failed on the attachments: ") + ZSTD_getErrorName(zn));
-  out.z.resize(zn);
+  auto z = zstd.compress(all, level);
+  if (!z) return z.error();
+  out.z = std::move(*z);
   return out;
 }
 

@@ -60,6 +60,15 @@ Comparison compare_recordings(const Recording& original, const Recording& decode
   return c;
 }
 
+namespace {
+
+template <class T>
+void release(std::vector<T>& v) {
+  std::vector<T>().swap(v);
+}
+
+}  // namespace
+
 Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_path, const PackSettings& s) {
   const Scheme* scheme = find_scheme(s.scheme);
   if (!scheme) return usage_error("unknown scheme '" + s.scheme + "'");
@@ -88,11 +97,15 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
   }
   const auto t0 = std::chrono::steady_clock::now();
   timing::Scope t_channels("pack: channels");
-  const ChannelSet channels = channels_from_recording(rec);
+  ChannelSet channels = channels_from_recording(rec);
   t_channels.stop();
   timing::Scope t_encode("pack: encode");
   auto encoded = scheme->encode(channels, eo);
   if (!encoded) return Error{encoded.error().kind, name + ": " + encoded.error().message};
+  // Recording-sized buffers are released as soon as they are done with, so that the check's decode below
+  // reuses their memory (malloc keeps it, main.cpp) instead of faulting in fresh pages: RSS and time in the note.
+  release(channels.x);
+  release(channels.valid);
   const double encode_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   t_encode.stop();
   timing::Scope t_write("pack: write archive");
@@ -102,6 +115,7 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
   info.metadata = s.metadata;
   info.writer = s.writer;
   MOCARC_TRY(write_archive(tmp_path, rec, *encoded, info));
+  release(encoded->decoded);  // the decoded-content sums are written; the check decodes the file instead
   t_write.stop();
   auto fail = [&](const std::string& why) -> Error {
     std::remove(tmp_path.c_str());
