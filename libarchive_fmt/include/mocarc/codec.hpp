@@ -126,6 +126,14 @@ Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& s
 // error of the first failed part (in request order) is returned.
 Status decode_parallel(const Scheme& scheme, const EncodedLayout& layout, const SegmentFetcher& fetch,
                        const DecodeRequest& req, std::span<double> out, unsigned threads);
+// Receives part of a request's decoded values: the channels at positions index[j] of req.channels, frames
+// [f0, f1), as values[j * (f1 - f0) + (f - f0)]. Called from several threads at once, for disjoint parts.
+using DecodeSink = std::function<void(std::span<const std::size_t> index, std::size_t f0, std::size_t f1,
+                                      std::span<const double> values)>;
+// The same decode, each (axis, block) part handed to `sink` as it is decoded: no buffer of the whole request
+// (unpack writes the values straight into the recording's frame-major array).
+Status decode_parallel(const Scheme& scheme, const EncodedLayout& layout, const SegmentFetcher& fetch,
+                       const DecodeRequest& req, const DecodeSink& sink, unsigned threads);
 
 // Start-up costs paid once per process, moved to a background thread so that they overlap reading the input:
 // FFTW's planner (its first plan about 3 ms, each further length 1-3 ms) and OpenSSL's SHA-256 (about 2.5 ms on

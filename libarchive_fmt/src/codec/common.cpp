@@ -67,10 +67,31 @@ Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& s
 Status decode_parallel(const Scheme& scheme, const EncodedLayout& L, const SegmentFetcher& fetch,
                        const DecodeRequest& req, std::span<double> out, unsigned threads) {
   const std::size_t len = req.frame_end > req.frame_begin ? req.frame_end - req.frame_begin : 0;
-  if (threads <= 1 || len == 0 || req.channels.size() < 2 || L.block_frames == 0)
-    return scheme.decode(L, fetch, req, out);
   if (out.size() < req.channels.size() * len) return usage_error("decode: output buffer is too small");
-  // Parts: (axis, block). Positions i of req.channels per axis, so that each part's values go back in place.
+  return decode_parallel(scheme, L, fetch, req,
+                         [&](std::span<const std::size_t> index, std::size_t f0, std::size_t f1, std::span<const double> v) {
+                           const std::size_t n = f1 - f0;
+                           for (std::size_t j = 0; j < index.size(); ++j)
+                             std::copy(v.begin() + static_cast<std::ptrdiff_t>(j * n), v.begin() + static_cast<std::ptrdiff_t>((j + 1) * n),
+                                       out.begin() + static_cast<std::ptrdiff_t>(index[j] * len + (f0 - req.frame_begin)));
+                         },
+                         threads);
+}
+
+Status decode_parallel(const Scheme& scheme, const EncodedLayout& L, const SegmentFetcher& fetch,
+                       const DecodeRequest& req, const DecodeSink& sink, unsigned threads) {
+  const std::size_t len = req.frame_end > req.frame_begin ? req.frame_end - req.frame_begin : 0;
+  if (len == 0) return {};
+  if (req.channels.size() < 2 || L.block_frames == 0) {
+    std::vector<double> all(req.channels.size() * len);
+    MOCARC_TRY(scheme.decode(L, fetch, req, all));
+    std::vector<std::size_t> index(req.channels.size());
+    for (std::size_t i = 0; i < index.size(); ++i) index[i] = i;
+    sink(index, req.frame_begin, req.frame_end, all);
+    return {};
+  }
+  // Parts: (axis, block), run one after the other on one thread. Positions i of req.channels per axis, so that
+  // each part's values go back in place.
   struct Part {
     std::vector<std::size_t> index;  // positions in req.channels
     std::size_t f0 = 0, f1 = 0;      // frames [f0, f1) of the request within this block
@@ -90,22 +111,17 @@ Status decode_parallel(const Scheme& scheme, const EncodedLayout& L, const Segme
       if (p.f0 < p.f1) parts.push_back(std::move(p));
     }
   }
-  if (parts.size() < 2) return scheme.decode(L, fetch, req, out);
   std::vector<Status> status(parts.size());
-  detail::parallel_for(parts.size(), threads, [&](std::size_t k) {
+  detail::parallel_for(parts.size(), std::max(1u, threads), [&](std::size_t k) {
     thread_local std::vector<double> buf;
     const Part& p = parts[k];
     DecodeRequest sub;
     sub.frame_begin = p.f0;
     sub.frame_end = p.f1;
     for (std::size_t i : p.index) sub.channels.push_back(req.channels[i]);
-    const std::size_t n = p.f1 - p.f0;
-    buf.resize(sub.channels.size() * n);
+    buf.resize(sub.channels.size() * (p.f1 - p.f0));
     status[k] = scheme.decode(L, fetch, sub, buf);
-    if (!status[k]) return;
-    for (std::size_t j = 0; j < p.index.size(); ++j)
-      std::copy(buf.begin() + static_cast<std::ptrdiff_t>(j * n), buf.begin() + static_cast<std::ptrdiff_t>((j + 1) * n),
-                out.begin() + static_cast<std::ptrdiff_t>(p.index[j] * len + (p.f0 - req.frame_begin)));
+    if (status[k]) sink(p.index, p.f0, p.f1, buf);
   });
   for (auto& st : status)
     if (!st) return st;

@@ -495,7 +495,7 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
   for (std::size_t m : markers) rec.marker_names.push_back(S.marker_names[m]);
   const std::size_t n = f1 - f0, k = markers.size();
   rec.n_frames = n;
-  rec.xyz.assign(n * k * 3, std::nan(""));  // store_channels below writes every value if the decode runs
+  rec.xyz.assign(n * k * 3, std::nan(""));  // the decode below writes every value if it runs
   rec.valid.assign(n * k, 0);
   for (std::size_t f = 0; f < n; ++f)
     for (std::size_t i = 0; i < k; ++i) rec.valid[f * k + i] = I.valid[(f0 + f) * nm + markers[i]];
@@ -506,12 +506,12 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
       for (std::size_t a = 0; a < 3; ++a) req.channels.push_back(m * 3 + a);
     req.frame_begin = f0;
     req.frame_end = f1;
-    std::vector<double> out(req.channels.size() * n);
     SegmentFetcher fetch = [&I](std::size_t c, std::size_t b) { return I.read_segment(c, b); };
     Status st;
     // A whole decode reads the payload in one go and decodes on every core (decode_parallel: parts of one axis
-    // and one block); a subset reads only its segments (and their references), one HDF5 read each. If the one
-    // read fails (a damaged chunk), the segment-by-segment path runs instead and names the marker.
+    // and one block), each part written straight into rec.xyz (no channel-major copy of the recording: 5 MB
+    // less memory for choreonet/14); a subset reads only its segments (and their references), one HDF5 read
+    // each. If the one read fails (a damaged chunk), the segment-by-segment path runs instead and names the marker.
     std::vector<std::uint8_t> all;
     timing::Scope t_read("decode: read payload");
     if (whole && S.payload_bytes > 0) {
@@ -529,17 +529,33 @@ Result<Recording> ArchiveReader::Impl::decode(const DecodeSelection& sel, bool w
         return std::vector<std::uint8_t>(all.begin() + static_cast<std::ptrdiff_t>(I.segment_index[i]),
                                          all.begin() + static_cast<std::ptrdiff_t>(I.segment_index[i + 1]));
       };
-      st = decode_parallel(*I.scheme, L, from_memory, req, out, std::max(1u, std::thread::hardware_concurrency()));
+      // Position i of req.channels is rec's channel i (marker i / 3, axis i % 3); gaps become NaN.
+      const std::size_t nc = 3 * k;
+      constexpr std::size_t kTileFrames = 64;
+      const double nan = std::nan("");
+      auto to_frames = [&](std::span<const std::size_t> index, std::size_t a, std::size_t z, std::span<const double> v) {
+        const std::size_t len = z - a;
+        for (std::size_t t0 = a; t0 < z; t0 += kTileFrames) {  // tiles: a few cache lines per channel at a time
+          const std::size_t t1 = std::min(z, t0 + kTileFrames);
+          for (std::size_t j = 0; j < index.size(); ++j) {
+            const std::size_t i = index[j], m = i / 3;
+            const double* src = v.data() + j * len - a;
+            for (std::size_t f = t0; f < t1; ++f)
+              rec.xyz[(f - f0) * nc + i] = rec.valid[(f - f0) * k + m] ? src[f] : nan;
+          }
+        }
+      };
+      st = decode_parallel(*I.scheme, L, from_memory, req, to_frames, std::max(1u, std::thread::hardware_concurrency()));
     } else {
+      std::vector<double> out(req.channels.size() * n);
       st = I.scheme->decode(S.layout, fetch, req, out);
+      if (st) store_channels(rec, out);  // out holds rec's channels (i * 3 + a) frame after frame; gaps become NaN
     }
     t_codec.stop();
     if (!st) {
       const Error& e = st.error();
       return Error{e.kind, e.message.rfind(I.path, 0) == 0 ? e.message : I.path + ": " + e.message};
     }
-    timing::Scope t_scatter("decode: to frames");
-    store_channels(rec, out);  // out holds rec's channels (i * 3 + a) frame after frame; gaps become NaN
   }
   if (whole) {
     // Attachments describe the whole source file; a partial decode has no use for them (spec §5).
