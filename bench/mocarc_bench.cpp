@@ -79,6 +79,7 @@ Coded run_scheme(const Scheme& s, const ChannelSet& cs, double bound, double& en
   // As pack encodes: errors measured on the encoder's own reconstruction, the bound checked after decoding (the
   // max err column is measured on the decode below, by the decoder unpack uses).
   o.check_by_decoding = false;
+  o.keep_decoded = false;
   auto t0 = Clock::now();
   auto enc = s.encode(cs, o);
   enc_s = seconds_since(t0);

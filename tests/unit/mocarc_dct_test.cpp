@@ -327,6 +327,43 @@ TEST(MocarcDct, OwnReconstructionIsTheDecode) {
   }
 }
 
+// Without keep_decoded the encoder keeps no recording-sized array: its per-channel sums (spec/FORMAT.md §8.2)
+// and errors, measured block by block on its own reconstruction, must be those of the decode.
+TEST(MocarcDct, DecodedSumsWithoutTheValues) {
+  ChannelSet cs = make_channels(4500, 9, 0.3, 0.05, 33, 500.0);
+  for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[4 * cs.n_frames + f] = 0;  // an all-gap channel
+  EncodeOptions o;
+  o.target.value = 0.5;
+  o.check_by_decoding = false;
+  o.keep_decoded = false;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok()) << enc.error().message;
+  EXPECT_TRUE(enc->decoded.empty());
+  ASSERT_EQ(enc->decoded_channel_sums.size(), cs.n_channels);
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok());
+  const ChannelErrors e = measure_errors(cs, *dec);
+  for (std::size_t c = 0; c < cs.n_channels; ++c) {
+    double sum = 0, weighted_abs = 0;
+    for (std::size_t f = 0; f < cs.n_frames; ++f) {
+      if (!cs.is_valid(c, f)) continue;
+      const double w = decoded_sum_weight(3 * f + c % 3), x = (*dec)[c * cs.n_frames + f];
+      sum += w * x;
+      weighted_abs += w * std::fabs(x);
+    }
+    EXPECT_LE(std::fabs(enc->decoded_channel_sums[c] - sum), 1e-12 * weighted_abs) << "channel " << c;
+    EXPECT_EQ(enc->max_abs_error[c], e.max_abs_error[c]) << "channel " << c;
+    EXPECT_NEAR(enc->error_rate[c], e.error_rate[c], 1e-12 * e.error_rate[c]) << "channel " << c;
+  }
+  EXPECT_EQ(enc->decoded_channel_sums[4], 0.0);  // no valid sample
+  // The same bytes as with the values kept.
+  o.keep_decoded = true;
+  auto kept = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(kept.ok());
+  EXPECT_EQ(kept->segments, enc->segments);
+  EXPECT_EQ(kept->decoded.size(), cs.x.size());
+}
+
 // Dumps segments and the C++ decode, then runs tests/python/check_mocarc_dct.py (spec/reference_decoder).
 TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   if (std::system("/usr/bin/python3 -c 'import numpy' >/dev/null 2>&1") != 0)

@@ -55,6 +55,9 @@ struct EncodeOptions {
   // coefficients and corrections it codes, without parsing the bytes back; for callers that decode the stored
   // bytes themselves afterwards and check the bound there (pack decodes the file it wrote, as unpack does).
   bool check_by_decoding = true;
+  // true: EncodedSet::decoded holds the decoded values (a recording-sized array). false: it stays empty and
+  // EncodedSet::decoded_channel_sums holds what the container needs of them (pack: 5 MB less for choreonet/14).
+  bool keep_decoded = true;
 };
 
 using ParamValue = std::variant<std::int64_t, double, std::string>;
@@ -81,7 +84,13 @@ struct EncodedSet {
   // [c * n_frames + f]; empty if the encoder kept none. The container computes its decoded-content digest
   // from it instead of decoding a second time.
   std::vector<double> decoded;
+  // Without keep_decoded: per channel c, the sum over its valid frames f of decoded_sum_weight(3 f + c % 3) times
+  // the decoded value (the channel's part of spec/FORMAT.md §8.2's marker sums, summed block after block).
+  std::vector<double> decoded_channel_sums;
 };
+
+// spec/FORMAT.md §8.2: the weight of coordinate k = 3 f + a in the decoded-content sums, in [1, 2).
+inline double decoded_sum_weight(std::uint64_t k) { return 1.0 + static_cast<double>((k * 40503u) % 65536u) / 65536.0; }
 
 // Fetches the bytes of segment (channel, block); the container reads only what is asked for. A scheme may ask
 // for segments of channels outside the request (mocarc-dct: the references of predicted segments).

@@ -351,17 +351,28 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
   }
 }
 
+// What the encoder measures of a segment's decode (its own reconstruction) on the valid samples.
+struct SegmentStats {
+  double max_abs_error = 0;
+  double rate_sum = 0;        // sum of |e| / |x| over the samples with x != 0 (study eq. 2)
+  std::size_t rate_count = 0;
+  double weighted_sum = 0;    // sum of decoded_sum_weight(3 f + axis) * decoded (spec/FORMAT.md §8.2)
+};
+
 // Encodes one drafted segment into bytes whose decode is within `bound_seg` of x on valid samples.
 // ref: the reference's coded coefficients if d.reference is set. Returns the number of non-zero coefficients
-// kept (the study's count; corrections are not coefficients). If `decoded` is not empty (n values), it receives
-// what the decoder makes of the segment: the same reconstruct() and add_corrections() on the same symbols.
+// kept (the study's count; corrections are not coefficients). What the decoder makes of the segment (the same
+// reconstruct() and add_corrections() on the same symbols) goes to `decoded` if it is not empty (n values),
+// and is measured into `stats` if it is not null (frames from f0, axis for the weights).
 std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> valid, std::span<const std::int64_t> ref,
                            unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
-                           std::vector<std::int64_t>& q, std::span<double> decoded) {
+                           std::vector<std::int64_t>& q, std::span<double> decoded, SegmentStats* stats,
+                           std::size_t f0, unsigned axis) {
   q.clear();
   if (d.all_gap) {
     out.push_back(kAllGapSegment);
     std::fill(decoded.begin(), decoded.end(), 0.0);  // spec §3: gaps decode as 0
+    if (stats) *stats = {};
     return 0;
   }
   const std::size_t n = d.x.size(), N = d.coef.size();
@@ -403,9 +414,21 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> 
     if (v != 0) s.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
   }
   write_segment(s, n, out);
-  if (!decoded.empty()) {
-    add_corrections(s, segment_bound(base_bound, s.bound_shift), n, rec);
-    std::copy(rec.begin(), rec.begin() + static_cast<std::ptrdiff_t>(n), decoded.begin());
+  if (!decoded.empty() || stats) add_corrections(s, segment_bound(base_bound, s.bound_shift), n, rec);
+  if (!decoded.empty()) std::copy(rec.begin(), rec.begin() + static_cast<std::ptrdiff_t>(n), decoded.begin());
+  if (stats) {
+    // As measure_errors and fixity's decoded sums do, on this block's samples.
+    SegmentStats st;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!valid[i]) continue;
+      const double x = d.x[i], e = std::fabs(rec[i] - x);  // d.x holds the original at valid samples
+      st.max_abs_error = std::max(st.max_abs_error, std::isfinite(e) ? e : INFINITY);
+      st.weighted_sum += decoded_sum_weight(3 * static_cast<std::uint64_t>(f0 + i) + axis) * rec[i];
+      if (x == 0) continue;
+      st.rate_sum += e / std::fabs(x);
+      ++st.rate_count;
+    }
+    *stats = st;
   }
   return static_cast<std::size_t>(std::count_if(q.begin(), q.end(), [](std::int64_t v) { return v != 0; }));
 }
@@ -430,7 +453,7 @@ class MocarcDct final : public Scheme {
   // has the same axis, so the axes of a block are independent), segments.
   void encode_block(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
                     std::span<const ChannelPlan> plans, EncodedSet& set, std::vector<std::size_t>& kept,
-                    unsigned threads) const {
+                    std::vector<SegmentStats>& stats, unsigned threads) const {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames), n = f1 - f0;
     std::vector<std::size_t> chans;
     for (std::size_t c = 0; c < cs.n_channels; ++c)
@@ -468,7 +491,7 @@ class MocarcDct final : public Scheme {
           set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
       kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
                                                 plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c],
-                                                decoded);
+                                                decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0, axis);
       });
       lo = hi;
     }
@@ -574,19 +597,22 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   // parts in parallel 73.0 (runs alternated, medians of 3). One block (under 2048 frames), pack, medians of 25
   // alternated runs: the channels of each axis in parallel -> the three axes in parallel, mm_tg_03_1.c3d
   // 42.2 -> 40.0 ms, Dance1.c3d 40.4 -> 38.0 ms, mm_hez_03_1.c3d 46.1 -> 43.4 ms.
+  // Without check_by_decoding the encoder's own reconstruction is measured segment by segment (stats), and kept
+  // in set.decoded only if the caller wants the values.
+  const bool own = !options.check_by_decoding;
+  std::vector<SegmentStats> stats(own ? L.n_channels * L.n_blocks : 0);
   auto run = [&] {
     const unsigned threads = std::max(1u, options.threads);
     if (threads >= 2 && 3 * L.n_blocks >= threads) {
       parallel_for(3 * L.n_blocks, threads, [&](std::size_t t) {
-        encode_block(cs, t / 3, static_cast<unsigned>(t % 3), L, base_bound, plans, set, kept, 1);
+        encode_block(cs, t / 3, static_cast<unsigned>(t % 3), L, base_bound, plans, set, kept, stats, 1);
       });
     } else {
       for (std::size_t b = 0; b < L.n_blocks; ++b)
-        for (unsigned axis = 0; axis < 3; ++axis) encode_block(cs, b, axis, L, base_bound, plans, set, kept, threads);
+        for (unsigned axis = 0; axis < 3; ++axis) encode_block(cs, b, axis, L, base_bound, plans, set, kept, stats, threads);
     }
   };
-  // Without check_by_decoding, encode_segment writes the decoder's values of each segment here.
-  if (!options.check_by_decoding) set.decoded.assign(cs.n_channels * cs.n_frames, 0.0);
+  if (own && options.keep_decoded) set.decoded.assign(cs.n_channels * cs.n_frames, 0.0);  // written segment by segment
   run();
   std::vector<std::size_t> todo;
 
@@ -594,10 +620,28 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   // through the public decode() (or take the decoder's arithmetic on the coded symbols, when the caller decodes
   // the stored bytes itself), measure, and re-encode offending channels with a finer step.
   for (int attempt = 0;; ++attempt) {
-    Result<std::vector<double>> decoded =
-        options.check_by_decoding ? decode_all(*this, set, options.threads) : Result<std::vector<double>>(std::move(set.decoded));
-    if (!decoded) return decoded.error();
-    ChannelErrors e = measure_errors(cs, *decoded);
+    ChannelErrors e;
+    if (options.check_by_decoding) {
+      auto decoded = decode_all(*this, set, options.threads);
+      if (!decoded) return decoded.error();
+      e = measure_errors(cs, *decoded);
+      set.decoded = std::move(*decoded);
+    } else {
+      // The blocks of each channel in order (the study's rate as measure_errors takes it, up to rounding).
+      e.max_abs_error.assign(cs.n_channels, 0.0);
+      e.error_rate.assign(cs.n_channels, 0.0);
+      for (std::size_t c = 0; c < cs.n_channels; ++c) {
+        double rate_sum = 0;
+        std::size_t rate_count = 0;
+        for (std::size_t b = 0; b < L.n_blocks; ++b) {
+          const SegmentStats& st = stats[c * L.n_blocks + b];
+          e.max_abs_error[c] = std::max(e.max_abs_error[c], st.max_abs_error);
+          rate_sum += st.rate_sum;
+          rate_count += st.rate_count;
+        }
+        e.error_rate[c] = rate_count ? rate_sum / static_cast<double>(rate_count) : 0.0;
+      }
+    }
     todo.clear();
     for (std::size_t c = 0; c < cs.n_channels; ++c) {
       const bool ok = options.target.kind == TargetKind::max_abs_error ? e.max_abs_error[c] <= target
@@ -607,7 +651,6 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     if (todo.empty()) {
       set.max_abs_error = std::move(e.max_abs_error);
       set.error_rate = std::move(e.error_rate);
-      set.decoded = std::move(*decoded);
       break;
     }
     if (attempt >= 3)
@@ -615,8 +658,21 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
     // A finer step for the offending channels; everything is re-encoded, since predicted segments depend on
     // their references' coefficients.
     for (std::size_t c : todo) plans[c].step_code = plans[c].step_code > 32 ? plans[c].step_code - 32 : 0;
-    if (!options.check_by_decoding) set.decoded = std::move(*decoded);  // rewritten segment by segment
     run();
+  }
+  if (!options.keep_decoded) {
+    set.decoded_channel_sums.assign(cs.n_channels, 0.0);
+    for (std::size_t c = 0; c < cs.n_channels; ++c) {
+      double sum = 0;
+      if (own) {
+        for (std::size_t b = 0; b < L.n_blocks; ++b) sum += stats[c * L.n_blocks + b].weighted_sum;
+      } else {
+        for (std::size_t f = 0; f < cs.n_frames; ++f)
+          if (cs.is_valid(c, f)) sum += decoded_sum_weight(3 * static_cast<std::uint64_t>(f) + c % 3) * set.decoded[c * cs.n_frames + f];
+      }
+      set.decoded_channel_sums[c] = sum;
+    }
+    std::vector<double>().swap(set.decoded);
   }
   set.coefficients_kept = std::accumulate(kept.begin(), kept.end(), std::uint64_t{0});
   return set;

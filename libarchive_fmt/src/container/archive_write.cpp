@@ -442,16 +442,24 @@ Status write_all(hid_t file, const Recording& rec, const EncodedSet& enc, const 
     // The decoded-content sums (spec §8.2), FLAC's MD5 of the decoded audio made robust to last-bit rounding.
     const Scheme* scheme = find_scheme(L.scheme);
     if (!scheme) return output_error("unknown scheme " + L.scheme);
-    // The encoder's own check decoded these segments already (EncodedSet::decoded); decode only if it did not.
-    std::vector<double> decoded_here;
-    const std::vector<double>* decoded = &enc.decoded;
-    if (enc.decoded.size() != L.n_channels * L.n_frames) {
-      auto d = decode_all(*scheme, enc, std::max(1u, std::thread::hardware_concurrency()));
-      if (!d) return output_error("the encoded set cannot be decoded: " + d.error().message);
-      decoded_here = std::move(*d);
-      decoded = &decoded_here;
+    // From the encoder's own decode of these segments (EncodedSet::decoded, or its per-channel sums without
+    // the values); decode only if it kept neither.
+    std::vector<double> sums;
+    if (enc.decoded.empty() && enc.decoded_channel_sums.size() == L.n_channels && L.n_channels % 3 == 0) {
+      sums.assign(L.n_channels / 3, 0.0);
+      for (std::size_t m = 0; m < sums.size(); ++m)
+        sums[m] = enc.decoded_channel_sums[3 * m] + enc.decoded_channel_sums[3 * m + 1] + enc.decoded_channel_sums[3 * m + 2];
+    } else {
+      std::vector<double> decoded_here;
+      const std::vector<double>* decoded = &enc.decoded;
+      if (enc.decoded.size() != L.n_channels * L.n_frames) {
+        auto d = decode_all(*scheme, enc, std::max(1u, std::thread::hardware_concurrency()));
+        if (!d) return output_error("the encoded set cannot be decoded: " + d.error().message);
+        decoded_here = std::move(*d);
+        decoded = &decoded_here;
+      }
+      sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
     }
-    const std::vector<double> sums = fixity::decoded_sums(*decoded, L.n_frames, L.n_channels, rec.valid);
     MOCARC_TRY(write_marker_table(c, enc, sums, mm_per_unit));
   }
   return {};

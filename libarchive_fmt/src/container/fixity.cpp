@@ -12,6 +12,7 @@
 #include <string>
 
 #include "container/h5.hpp"
+#include "mocarc/codec.hpp"
 
 namespace mocarc::fixity {
 
@@ -395,7 +396,7 @@ std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes) 
   return out;
 }
 
-double sum_weight(std::uint64_t k) { return 1.0 + static_cast<double>((k * 40503u) % 65536u) / 65536.0; }
+double sum_weight(std::uint64_t k) { return decoded_sum_weight(k); }
 
 std::vector<double> decoded_sums(const std::vector<double>& decoded, std::size_t n_frames, std::size_t n_channels,
                                  const std::vector<std::uint8_t>& valid) {

@@ -50,7 +50,8 @@ Status write_digests(hid_t file, std::uint64_t file_bytes);
 std::vector<IntegrityCheck> check_digests(hid_t file, std::uint64_t file_bytes);
 
 // The weight of sample k = 3 f + axis (f the stored frame index) in the decoded-content sums (spec §8.2):
-// 1 + ((k * 40503) mod 65536) / 65536, in [1, 2), exact in float64.
+// 1 + ((k * 40503) mod 65536) / 65536, in [1, 2), exact in float64 (mocarc::decoded_sum_weight, codec.hpp,
+// which the encoder uses for EncodedSet::decoded_channel_sums).
 double sum_weight(std::uint64_t k);
 // Per-marker weighted sum of the decoded values: over present frames f in order, axes 0..2, w(3 f + a) * x, float64.
 // decoded[c * n_frames + f]; valid[f * n_markers + m].

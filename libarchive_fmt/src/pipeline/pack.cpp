@@ -81,6 +81,7 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
   // The encoder measures its errors on its own reconstruction (the decoder's arithmetic on the coded symbols):
   // the bound is enforced below on the decode of the file written, by unpack's decoder (spec §5).
   eo.check_by_decoding = false;
+  eo.keep_decoded = false;  // the container needs only the decoded sums (spec §8.2)
   // The codec works in the recording's units; the bound is in mm. A C3D with integer storage is
   // re-quantised when unpacked to C3D, so that rounding is taken off the bound first.
   const double mm_per_unit = millimetres_per_unit(rec.units);
@@ -115,7 +116,6 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
   info.metadata = s.metadata;
   info.writer = s.writer;
   MOCARC_TRY(write_archive(tmp_path, rec, *encoded, info));
-  release(encoded->decoded);  // the decoded-content sums are written; the check decodes the file instead
   t_write.stop();
   auto fail = [&](const std::string& why) -> Error {
     std::remove(tmp_path.c_str());
