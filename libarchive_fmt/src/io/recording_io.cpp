@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
+#include <future>
 
 #include "mocarc/c3d.hpp"
 #include "mocarc/csv.hpp"
@@ -37,21 +38,23 @@ Result<Recording> read_recording(const std::string& path, const ReadOptions& opt
   if (bytes->empty()) return input_error(path + ": the file is empty");
   FileFormat fmt = format_from_extension(path);
   if (looks_like_c3d(*bytes) && fmt != FileFormat::trc && fmt != FileFormat::csv) fmt = FileFormat::c3d;
+  if (fmt == FileFormat::unknown) return input_error(path + ": unknown file type (expected a .trc, .csv or .c3d file)");
   Result<Recording> rec = input_error("");
+  // The source's SHA-256 on another core while the bytes are parsed (2-3 ms for a 3.3 MB C3D either way).
+  auto digest = std::async(std::launch::async, [&bytes] { return sha256_hex(*bytes); });
   timing::Scope t_parse("read: parse");
   const std::string_view text(reinterpret_cast<const char*>(bytes->data()), bytes->size());
   switch (fmt) {
     case FileFormat::trc: rec = parse_trc(text, path, options); break;
     case FileFormat::csv: rec = parse_csv(text, path, options); break;
     case FileFormat::c3d: rec = parse_c3d(*bytes, path, options); break;
-    case FileFormat::unknown:
-      return input_error(path + ": unknown file type (expected a .trc, .csv or .c3d file)");
+    case FileFormat::unknown: break;  // rejected above
   }
   if (!rec) return rec;
   t_parse.stop();
-  timing::Scope t_sha("read: sha256");
+  timing::Scope t_sha("read: sha256 (wait)");
   rec->source.file_name = std::filesystem::path(path).filename().string();
-  rec->source.sha256 = sha256_hex(*bytes);
+  rec->source.sha256 = digest.get();
   rec->source.size_bytes = bytes->size();
   t_sha.stop();
   timing::Scope t_check("read: consistency");
