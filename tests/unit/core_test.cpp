@@ -1,6 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
 #include "mocarc/files.hpp"
+#include "mocarc/recording_io.hpp"
 #include "mocarc/recording.hpp"
 #include "mocarc/sha256.hpp"
 #include "test_support.hpp"
@@ -49,6 +54,49 @@ TEST(Files, MissingFileIsInputError) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().kind, ErrorKind::input);
   EXPECT_NE(r.error().message.find("/nonexistent/file.trc"), std::string::npos);
+}
+
+// The mapped bytes are the file's; an empty file is not mapped (read it instead); a missing one is an input
+// error naming it. A C3D read through the map gives the same recording as one read by copy.
+TEST(Files, MappedFileHoldsTheFile) {
+  test::TempDir dir;
+  const std::string target = dir.file("data.bin");
+  std::vector<std::uint8_t> bytes(70000);
+  for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<std::uint8_t>(i * 7 + i / 300);
+  ASSERT_TRUE(write_file_atomic(target, bytes).ok());
+  auto m = MappedFile::open(target);
+  ASSERT_TRUE(m.ok());
+  ASSERT_TRUE(m->mapped());
+  EXPECT_TRUE(std::equal(bytes.begin(), bytes.end(), m->bytes().begin(), m->bytes().end()));
+  MappedFile moved = std::move(*m);
+  EXPECT_FALSE(m->mapped());
+  EXPECT_EQ(moved.bytes().size(), bytes.size());
+
+  const std::string empty = dir.file("empty.bin");
+  ASSERT_TRUE(write_file_atomic(empty, std::vector<std::uint8_t>{}).ok());
+  auto e = MappedFile::open(empty);
+  ASSERT_TRUE(e.ok());
+  EXPECT_FALSE(e->mapped());
+
+  auto missing = MappedFile::open("/nonexistent/file.c3d");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.error().kind, ErrorKind::input);
+  EXPECT_NE(missing.error().message.find("/nonexistent/file.c3d"), std::string::npos);
+}
+
+TEST(Files, MappedReadGivesTheSameRecording) {
+  const std::string path = std::string(MOCARC_SOURCE_DIR) + "/samples/cmu_85_02_dance.c3d";
+  ReadOptions copy, map;
+  map.map_file = true;
+  auto a = read_recording(path, copy), b = read_recording(path, map);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->xyz.size(), b->xyz.size());
+  EXPECT_TRUE(std::equal(a->xyz.begin(), a->xyz.end(), b->xyz.begin(), b->xyz.end(),
+                         [](double x, double y) { return std::isnan(x) ? std::isnan(y) : x == y; }));
+  EXPECT_EQ(a->valid, b->valid);
+  EXPECT_EQ(a->source.sha256, b->source.sha256);
+  ASSERT_EQ(a->attachments.size(), b->attachments.size());
+  for (std::size_t i = 0; i < a->attachments.size(); ++i) EXPECT_EQ(a->attachments[i].bytes, b->attachments[i].bytes);
 }
 
 }  // namespace mocarc

@@ -2,6 +2,7 @@
 // is re-opened and checked on every valid sample (pipeline.hpp), then renamed into place.
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <thread>
@@ -34,6 +35,18 @@ extern "C" void remove_tmp_and_reraise(int sig) {
   if (g_tmp_path[0]) ::unlink(g_tmp_path);
   std::signal(sig, SIG_DFL);
   std::raise(sig);
+}
+
+// The input is read through a memory map (ReadOptions::map_file): if it shrinks meanwhile (another program
+// truncates it), reading the lost pages raises SIGBUS. Reported as an input error naming the file (exit 3);
+// nothing has been written yet.
+char g_input_path[4096] = {0};
+extern "C" void input_changed(int) {
+  const char a[] = "mocarc: ", b[] = ": the file shrank or changed while it was read (SIGBUS)\n";
+  [[maybe_unused]] ssize_t r = ::write(2, a, sizeof a - 1);
+  r = ::write(2, g_input_path, std::strlen(g_input_path));
+  r = ::write(2, b, sizeof b - 1);
+  ::_exit(3);  // README "Exit codes": input unreadable or invalid
 }
 
 int run_pack(const PackArgs& a, const CLI::App& sub) {
@@ -81,8 +94,12 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
   auto warm_block = warm_up_async(0, 0, dct, dct);
   ReadOptions ropt;
   ropt.zero_is_gap = !a.keep_zero;
+  ropt.map_file = true;
+  std::snprintf(g_input_path, sizeof g_input_path, "%s", a.input.c_str());
+  std::signal(SIGBUS, input_changed);
   timing::Scope t_read("pack: read input");
   auto rec = read_recording(a.input, ropt);
+  std::signal(SIGBUS, SIG_DFL);  // the map is gone
   if (!rec) return fail(rec.error());
   t_read.stop();
   auto warm_last = warm_up_async(dct ? rec->n_frames : 0, 0, dct, dct);

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -14,7 +15,7 @@ namespace mocarc {
 // Parses a C3D file's bytes. Coordinates go to rec.xyz (units from POINT:UNITS); everything else the file
 // holds (header block, parameter section, residual/mask words, analog data) goes to rec.attachments verbatim,
 // and events to rec.events. `name` is used in messages.
-Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::string& name,
+Result<Recording> parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
                             const ReadOptions& options = {});
 
 // A C3D file: the original's header and parameters when rec came from a C3D (its attachments), else a new

@@ -1,6 +1,7 @@
 // files.hpp: whole-file reads and safe writes (write a temporary file beside the target, fsync, rename).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -12,6 +13,27 @@ namespace mocarc {
 
 // Reads the whole file. Missing or unreadable: ErrorKind::input naming the path.
 Result<std::vector<std::uint8_t>> read_file_bytes(const std::string& path);
+
+// A whole regular file mapped read-only (mmap, pages populated at once): no copy and no fresh memory. If the
+// file shrinks while mapped, reading the lost pages raises SIGBUS (the CLI reports it; see ReadOptions).
+class MappedFile {
+ public:
+  // ErrorKind::input naming the path if it is missing or unreadable; an empty, non-regular or unmappable
+  // file gives an empty MappedFile (mapped() false: read it with read_file_bytes).
+  static Result<MappedFile> open(const std::string& path);
+  MappedFile() = default;
+  MappedFile(MappedFile&& o) noexcept;
+  MappedFile& operator=(MappedFile&& o) noexcept;
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  ~MappedFile();
+  bool mapped() const { return data_ != nullptr; }
+  std::span<const std::uint8_t> bytes() const { return {data_, size_}; }
+
+ private:
+  const std::uint8_t* data_ = nullptr;
+  std::size_t size_ = 0;
+};
 
 // A unique temporary name in the directory of `final_path` (".<name>.tmp-<pid>-<n>").
 std::string temporary_path_for(const std::string& final_path);

@@ -14,6 +14,10 @@ enum class FileFormat { unknown, trc, csv, c3d };
 struct ReadOptions {
   // An exact (0,0,0) sample is a gap (as OpenSim and BTK treat it). False keeps it as data.
   bool zero_is_gap = true;
+  // Read the file through a read-only memory map (MappedFile) instead of copying it into memory: for a 3.3 MB
+  // C3D 1.5-1.7 ms instead of 2.4-11 ms on this project's VM. If the file shrinks while it is read the process
+  // gets SIGBUS, so only a caller that handles it should set this (mocarc pack does: exit 3 naming the file).
+  bool map_file = false;
 };
 
 // Format from the file's extension (case-insensitive): .trc, .csv, .c3d.

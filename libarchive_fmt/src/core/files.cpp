@@ -1,6 +1,8 @@
 #include "mocarc/files.hpp"
 
 #include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -28,6 +30,48 @@ Result<std::vector<std::uint8_t>> read_file_bytes(const std::string& path) {
   if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size))
     return input_error(path + ": read error");
   return bytes;
+}
+
+Result<MappedFile> MappedFile::open(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return input_error(path + ": no such file");
+  if (fs::is_directory(path, ec)) return input_error(path + ": is a directory, not a file");
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return input_error(path + ": cannot open for reading: " + std::strerror(errno));
+  MappedFile m;
+  struct stat st {};
+  if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    // MAP_POPULATE maps every page of the page cache now, in one call, instead of one fault per 64 KiB as
+    // they are first read: on this project's VM a page fault costs ~10 us.
+    void* p = ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    if (p != MAP_FAILED) {
+      m.data_ = static_cast<const std::uint8_t*>(p);
+      m.size_ = static_cast<std::size_t>(st.st_size);
+    }
+  }
+  ::close(fd);
+  return m;
+}
+
+MappedFile::MappedFile(MappedFile&& o) noexcept : data_(o.data_), size_(o.size_) {
+  o.data_ = nullptr;
+  o.size_ = 0;
+}
+
+MappedFile& MappedFile::operator=(MappedFile&& o) noexcept {
+  if (this != &o) {
+    this->~MappedFile();
+    data_ = o.data_;
+    size_ = o.size_;
+    o.data_ = nullptr;
+    o.size_ = 0;
+  }
+  return *this;
+}
+
+MappedFile::~MappedFile() {
+  if (data_) ::munmap(const_cast<std::uint8_t*>(data_), size_);
+  data_ = nullptr;
 }
 
 std::string temporary_path_for(const std::string& final_path) {

@@ -71,7 +71,7 @@ Attachment make_attachment(std::string name, std::string description, std::vecto
 
 }  // namespace
 
-Result<Recording> parse_c3d(const std::vector<std::uint8_t>& bytes, const std::string& name,
+Result<Recording> parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
                             const ReadOptions& options) {
   auto fail = [&](const std::string& why) { return input_error(name + ": " + why); };
   const std::size_t size = bytes.size();
