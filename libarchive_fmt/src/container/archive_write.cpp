@@ -24,6 +24,7 @@
 #include "mocarc/archive.hpp"
 #include "mocarc/format.hpp"
 #include "mocarc/sha256.hpp"
+#include "mocarc/timing.hpp"
 
 // Exported by every HDF5 library since 1.8.7 (H5private.h): the checksum of its metadata blocks.
 extern "C" std::uint32_t H5_checksum_metadata(const void* data, std::size_t len, std::uint32_t initval);
@@ -531,8 +532,10 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     H5Pset_small_data_block_size(fapl.get(), 256);
     return fapl;
   };
+  timing::Scope t_att("write: attachments");
   auto attachments = compress_attachments(rec);
   if (!attachments) return Error{attachments.error().kind, path + ": " + attachments.error().message};
+  t_att.stop();
   // The most chunks any chunked dataset will have: the payload's, or a large attachment's, or the gaps'.
   hsize_t max_chunks = 0;
   {
@@ -545,6 +548,7 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
   }
   Status st;
   std::vector<std::uint8_t> image;
+  timing::Scope t_create("write: create");
   {
     h5::Handle fapl = make_fapl();
     h5::Handle fcpl(H5Pcreate(H5P_FILE_CREATE));
@@ -562,12 +566,18 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     H5Pset_istore_k(fcpl.get(), static_cast<unsigned>(std::clamp<hsize_t>((max_chunks + 1) / 2, 1, 32)));
     h5::Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()));
     if (!file.valid()) return output_error(path + ": cannot create the archive: " + h5::error_stack_text());
+    t_create.stop();
+    timing::Scope t_objects("write: objects");
     st = write_all(file.get(), rec, enc, info, *attachments);
     if (st) st = file_image(file.get(), image);
+    t_objects.stop();
+    timing::Scope t_close("write: close");
+    file = h5::Handle();
   }
   if (st) {
     // The last pass (spec §8.1): re-open the finished file, read every object back with the code verify
     // uses, and store its digest. Writer and verifier cannot disagree about the serialisation.
+    timing::Scope t_fixity("write: fixity digests");
     h5::Handle fapl = make_fapl();
     H5Pset_file_image(fapl.get(), image.data(), image.size());
     h5::Handle file(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()));
@@ -575,6 +585,7 @@ Status write_archive(const std::string& path, const Recording& rec, const Encode
     else st = fixity::write_digests(file.get(), image.size());
     if (st) st = file_image(file.get(), image);
   }
+  timing::Scope t_file("write: file");
   if (st) st = write_image(path, image);
   if (!st) return Error{st.error().kind, path + ": " + st.error().message};
   return {};
