@@ -25,7 +25,11 @@ namespace {
 using namespace dct;
 
 // Encoder choices (not part of the format: any values decode).
-constexpr unsigned kStepCodeDefault = kStepCodeBias + 16;  // step = 2 * bound: measured best of 1.5/2/2.5/3 x bound
+// step = 2^(5/4) * bound = 2.38 * bound. Dance files (mocarc_bench, nine files), bits/coord at 0.1 / 0.5 / 1.0 mm
+// with the correction costs below: step code 144 (2 x bound, the best of 1.5/2/2.5/3 x) 3.962 / 1.857 / 1.284;
+// at 0.5 / 1.0 mm 146 1.851 / 1.277, 147 1.851 / 1.275, 148 1.850 / 1.275, 150 1.853 / 1.279, 152 1.862 / 1.287
+// (before the correction costs were refitted for it, next).
+constexpr unsigned kStepCodeDefault = kStepCodeBias + 20;
 constexpr double kDeadzone = 0.15;
 // The same for prediction residuals (spec §3.1): dance files 0.5 / 1.0 mm, 0.15 1.870 / 1.293, 0.10 1.860 / 1.286,
 // 0.05 1.857 / 1.284, 0 1.861 / 1.288 (a deadzone pulls q towards the prediction, which is biased).
@@ -34,7 +38,10 @@ constexpr double kResidualDeadzone = 0.05;                         // rounding o
 // Cost model of the cutoff choice (choose_cutoff): estimated bits of a quantized coefficient k >= 1 and of one
 // correction. Rough fits to the range coder on the dance files; only the choice of the cutoff depends on them.
 constexpr double kBitsZero = 0.5, kBitsOne = 4.5, kBitsLarger = 6.0;
-constexpr double kCorrBitsFixed = 2.5, kCorrBitsPerLog = 1.0;
+// Refitted for step code 148 by a grid over the dance files at 0.5 / 1.0 mm (bits/coord): (2.5, 1.0) 1.850 / 1.275,
+// (2.5, 0.5) 1.839 / 1.271, (3.0, 0.4) 1.837 / 1.271, (2.75, 0.3) 1.836 / 1.271, (2.75, 0.0) 1.835 / 1.277,
+// (3.75, 0.2) 1.845 / 1.273, (2.0, 0.75) 1.859 / 1.276. kBits* and the deadzones were at their best already.
+constexpr double kCorrBitsFixed = 2.75, kCorrBitsPerLog = 0.4;
 
 // Estimated bits of a quantized coefficient k >= 1 of magnitude a (the cost model of choose_cutoff).
 double coefficient_bits_formula(std::uint64_t a) {
