@@ -181,15 +181,32 @@ void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<
     V[0][0] = K > 0 ? coef[0] * s0 : 0.0;
     V[0][1] = 0.0;
     const std::size_t lim = std::min(h + 1, std::max<std::size_t>(K, 1));  // below: both terms may be non-zero
-    for (std::size_t k = 1; k < lim; ++k) {
-      const double a = C(k), b = -C(n - k);
-      V[k][0] = e.cs[k] * a - e.sn[k] * b;
-      V[k][1] = e.sn[k] * a + e.cs[k] * b;
-    }
-    for (std::size_t k = lim; k <= h; ++k) {
-      const double b = -C(n - k);  // C_k = 0 here
-      V[k][0] = -e.sn[k] * b;
-      V[k][1] = e.cs[k] * b;
+    if (K <= h) {
+      // The usual case (K below half the block): C_{N-k} = 0 for every k <= N/2, so no term needs a branch and
+      // the loops vectorise (callgrind, unpack of choreonet/14 at 1.0 mm: inverse_dct's own instructions 7.1 ->
+      // 3.8 M, the whole unpack 194.7 -> 191.0 M, the same output bytes). The same doubles as the general loops
+      // below, signed zeros included: there b = -0.0, and x - s * (-0.0) = x + 0.0, y + c * (-0.0) = y, with the
+      // table's cos and sin > 0 for 1 <= k <= N/2.
+      for (std::size_t k = 1; k < lim; ++k) {
+        const double a = coef[k] * sk;
+        V[k][0] = e.cs[k] * a + 0.0;
+        V[k][1] = e.sn[k] * a;
+      }
+      for (std::size_t k = lim; k <= h; ++k) {
+        V[k][0] = 0.0;
+        V[k][1] = -0.0;
+      }
+    } else {
+      for (std::size_t k = 1; k < lim; ++k) {
+        const double a = C(k), b = -C(n - k);
+        V[k][0] = e.cs[k] * a - e.sn[k] * b;
+        V[k][1] = e.sn[k] * a + e.cs[k] * b;
+      }
+      for (std::size_t k = lim; k <= h; ++k) {
+        const double b = -C(n - k);  // C_k = 0 here
+        V[k][0] = -e.sn[k] * b;
+        V[k][1] = e.cs[k] * b;
+      }
     }
     fftw_execute_dft_c2r(e.c2r, V, v);
     for (std::size_t t = 0; t < h; ++t) {
