@@ -708,7 +708,11 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
     std::vector<std::int64_t> q;          // spec §3.1: the coefficients, after the prediction
     std::size_t chain = 0;                // spec §3.1: references from this segment to one without a reference
   };
-  std::vector<Parsed> parsed(L.n_channels);
+  // Kept from call to call on this thread (decode_parallel makes one call per axis and block): the symbol and
+  // coefficient vectors keep their memory instead of being allocated again for every part.
+  thread_local std::vector<Parsed> parsed;
+  if (parsed.size() < L.n_channels) parsed.resize(L.n_channels);
+  for (std::size_t c = 0; c < L.n_channels; ++c) parsed[c].block = parsed[c].resolved = kNoReference;
   auto segment_error = [](std::size_t c, std::size_t b, const std::string& what) {
     return verification_error("mocarc-dct: segment (channel " + std::to_string(c) + ", block " + std::to_string(b) +
                               "): " + what);
@@ -758,14 +762,19 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
       const std::size_t c = req.channels[i];
       MOCARC_TRY(resolve(resolve, c, b, n, 0));
       const Parsed& p = parsed[c];
-      if (p.all_gap) {
-        std::fill(block.begin(), block.begin() + static_cast<std::ptrdiff_t>(n), 0.0);  // spec §3: gaps decode as 0
-      } else {
-        reconstruct(p.symbols, p.q, chk->base_bound, n, block);
-      }
       const std::size_t a = std::max(f0, req.frame_begin), z = std::min(f1, req.frame_end);
-      std::copy(block.begin() + static_cast<std::ptrdiff_t>(a - f0), block.begin() + static_cast<std::ptrdiff_t>(z - f0),
-                out.begin() + static_cast<std::ptrdiff_t>(i * len + (a - req.frame_begin)));
+      // A whole block of transform length n goes straight to `out`; otherwise through `block` (N > n values, or
+      // only some frames wanted).
+      const bool direct = a == f0 && z == f1 && transform_length(n) == n;
+      const std::span<double> dst = direct ? out.subspan(i * len + (a - req.frame_begin), n) : std::span<double>(block);
+      if (p.all_gap) {
+        std::fill(dst.begin(), dst.begin() + static_cast<std::ptrdiff_t>(n), 0.0);  // spec §3: gaps decode as 0
+      } else {
+        reconstruct(p.symbols, p.q, chk->base_bound, n, dst);
+      }
+      if (!direct)
+        std::copy(block.begin() + static_cast<std::ptrdiff_t>(a - f0), block.begin() + static_cast<std::ptrdiff_t>(z - f0),
+                  out.begin() + static_cast<std::ptrdiff_t>(i * len + (a - req.frame_begin)));
     }
   }
   return {};
