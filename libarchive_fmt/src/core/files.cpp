@@ -60,7 +60,7 @@ MappedFile::MappedFile(MappedFile&& o) noexcept : data_(o.data_), size_(o.size_)
 
 MappedFile& MappedFile::operator=(MappedFile&& o) noexcept {
   if (this != &o) {
-    this->~MappedFile();
+    if (data_) ::munmap(const_cast<std::uint8_t*>(data_), size_);
     data_ = o.data_;
     size_ = o.size_;
     o.data_ = nullptr;

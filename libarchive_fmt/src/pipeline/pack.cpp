@@ -104,7 +104,8 @@ Result<PackResult> pack_recording(const Recording& rec, const std::string& tmp_p
   auto encoded = scheme->encode(channels, eo);
   if (!encoded) return Error{encoded.error().kind, name + ": " + encoded.error().message};
   // Recording-sized buffers are released as soon as they are done with, so that the check's decode below
-  // reuses their memory (malloc keeps it, main.cpp) instead of faulting in fresh pages: RSS and time in the note.
+  // reuses their memory (malloc keeps it, main.cpp) instead of faulting in fresh pages (with the other steps of
+  // bench/README.md "Memory of pack": resident memory of a pack of choreonet/14 48 -> 35 MB).
   release(channels.x);
   release(channels.valid);
   const double encode_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
