@@ -169,6 +169,7 @@ Status hash_dataset_data(hid_t d, const std::string& path, std::uint64_t file_by
   }
   const std::uint64_t elem_bytes = vlen_str ? sizeof(char*) : size;
   if (n > limit / elem_bytes) return damaged(path, "claims more data than the file holds");
+  if (!h5::chunks_plausible(d, file_bytes, limit)) return damaged(path, "has a chunk larger than, or outside, the file");
 
   const bool is_signed = cls == H5T_INTEGER && H5Tget_sign(ft.get()) == H5T_SGN_2;
   h.u8(static_cast<std::uint8_t>(cls));

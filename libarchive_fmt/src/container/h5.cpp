@@ -1,5 +1,7 @@
 #include "container/h5.hpp"
 
+#include <algorithm>
+
 #include <cstring>
 #include <mutex>
 
@@ -307,6 +309,39 @@ Result<std::vector<std::pair<std::string, AttrValue>>> read_all_attrs(hid_t obj,
     out.emplace_back(name, std::move(v));
   }
   return out;
+}
+
+std::uint64_t chunk_bytes(hid_t dset) {
+  Handle dcpl(H5Dget_create_plist(dset));
+  if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return 0;
+  hsize_t dims[H5S_MAX_RANK];
+  const int rank = H5Pget_chunk(dcpl.get(), H5S_MAX_RANK, dims);
+  if (rank <= 0) return 0;
+  Handle t(H5Dget_type(dset));
+  std::uint64_t bytes = t.valid() ? std::max<std::uint64_t>(1, H5Tget_size(t.get())) : 1;
+  for (int k = 0; k < rank; ++k) {
+    if (dims[k] != 0 && bytes > UINT64_MAX / dims[k]) return UINT64_MAX;
+    bytes *= dims[k];
+  }
+  return bytes;
+}
+
+bool chunks_plausible(hid_t dset, std::uint64_t file_bytes, std::uint64_t max_chunk_bytes) {
+  const std::uint64_t whole = chunk_bytes(dset);
+  if (whole == 0) return true;
+  if (whole > max_chunk_bytes) return false;
+  Handle space(H5Dget_space(dset));
+  hsize_t n = 0;
+  if (!space.valid() || H5Dget_num_chunks(dset, space.get(), &n) < 0) return false;
+  hsize_t offset[H5S_MAX_RANK];
+  for (hsize_t i = 0; i < n; ++i) {
+    unsigned mask = 0;
+    haddr_t addr = 0;
+    hsize_t size = 0;
+    if (H5Dget_chunk_info(dset, space.get(), i, offset, &mask, &addr, &size) < 0) return false;
+    if (size > max_chunk_bytes || addr == HADDR_UNDEF || addr > file_bytes || size > file_bytes - addr) return false;
+  }
+  return true;
 }
 
 Result<std::vector<hsize_t>> dataset_dims(hid_t dset) {

@@ -93,6 +93,14 @@ Result<std::vector<std::uint64_t>> read_uint_array_attr(hid_t obj, const char* n
 Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols = nullptr);
 // Dimensions of a dataset (rank <= 2 enforced by callers).
 Result<std::vector<hsize_t>> dataset_dims(hid_t dset);
+// Bytes of one chunk of a chunked dataset (0 if it is not chunked). HDF5 allocates a whole chunk to read any part
+// of it, so a reader checks this against what the file can hold before reading: fuzz_archive found a damaged
+// chunk size that made H5Dread allocate 4 GB.
+std::uint64_t chunk_bytes(hid_t dset);
+// True if every stored chunk of a chunked dataset lies inside the first file_bytes bytes and no chunk, stored or
+// whole, is larger than max_chunk_bytes (always true for an unchunked dataset). HDF5 allocates a buffer of the
+// stored size a chunk's index gives before it reads it: fuzz_archive found a damaged index entry of 4 GB.
+bool chunks_plausible(hid_t dset, std::uint64_t file_bytes, std::uint64_t max_chunk_bytes);
 // Reads a whole numeric dataset as `mem_type` into out (resized to elements * elem_bytes / sizeof(T)).
 // Rejects datasets with more than max_elems elements before allocating (a lying file cannot exhaust memory).
 template <class T>
