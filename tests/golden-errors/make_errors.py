@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Regenerates the files of tests/golden-errors/ from tests/golden/v1.1/synthetic-mocarc-dct.mocarc and the
 samples. Each must be rejected as MANIFEST.tsv says (golden_errors_test.cpp). Needs h5py and numpy.
-chunk-index-4gb.mocarc is not made here: it is fuzz_archive's find of 2026-12-15 (the synthetic golden with 8
-bytes of its chunk index changed, so that HDF5 would allocate 4 GB to read the payload's chunk), kept verbatim.
+chunk-index-4gb.mocarc and chunk-index-4gb-walk.mocarc are not made here: they are fuzz_archive's finds of
+2026-12-15 (the synthetic golden with a few bytes of its chunk index changed, so that HDF5 would allocate 4 GB
+to read the payload's chunk; in the second the object walk fails too), kept verbatim.
 Usage: /usr/bin/python3 tests/golden-errors/make_errors.py"""
 import os, shutil, struct
 import h5py, numpy as np

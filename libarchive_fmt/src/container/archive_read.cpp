@@ -98,6 +98,7 @@ Result<std::vector<double>> read_marker_column(hid_t codec, const char* member, 
   h5::Handle mt(H5Tcreate(H5T_COMPOUND, width * sizeof(double)));
   H5Tinsert(mt.get(), member, 0, mcol.get());
   std::vector<double> out(n_markers * width);
+  if (!h5::chunks_plausible(d.get())) return verification_error("it has a chunk larger than, or outside, the file");
   if (n_markers > 0 && H5Dread(d.get(), mt.get(), H5S_ALL, H5S_ALL, h5::transfer_plist(), out.data()) < 0)
     return verification_error("it cannot be read: " + h5::error_stack_text());
   return out;
@@ -125,6 +126,7 @@ Result<std::vector<Event>> read_events(hid_t rec_group) {
     h5::Handle ct(H5Tcreate(H5T_COMPOUND, w));
     H5Tinsert(ct.get(), member, 0, st.get());
     std::vector<char> buf(n * w + 1, '\0');
+    if (!h5::chunks_plausible(d.get())) return input_error("/recording/events has a chunk larger than, or outside, the file");
     if (n && H5Dread(d.get(), ct.get(), H5S_ALL, H5S_ALL, h5::transfer_plist(), buf.data()) < 0)
       return input_error("/recording/events cannot be read: " + h5::error_stack_text());
     for (std::size_t i = 0; i < n; ++i) col.emplace_back(buf.data() + i * w, strnlen(buf.data() + i * w, w));
@@ -455,6 +457,8 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     }
     impl->payload = h5::Handle(H5Dopen2(c.get(), "payload", H5P_DEFAULT));
     if (!impl->payload.valid()) return impl->fail("/codec/payload is missing");
+    if (!h5::chunks_plausible(impl->payload.get()))
+      return verification_error(path + ": /codec/payload: a chunk larger than, or outside, the file: the archive is damaged");
     auto pdims = h5::dataset_dims(impl->payload.get());
     h5::Handle ptype(H5Dget_type(impl->payload.get()));
     if (!pdims || pdims->size() != 1 || H5Tget_class(ptype.get()) != H5T_INTEGER || H5Tget_size(ptype.get()) != 1)

@@ -344,6 +344,14 @@ bool chunks_plausible(hid_t dset, std::uint64_t file_bytes, std::uint64_t max_ch
   return true;
 }
 
+bool chunks_plausible(hid_t dset) {
+  if (chunk_bytes(dset) == 0) return true;
+  Handle file(H5Iget_file_id(dset));
+  hsize_t size = 0;
+  if (!file.valid() || H5Fget_filesize(file.get(), &size) < 0) return false;
+  return chunks_plausible(dset, size, 2 * std::uint64_t{size} + (1u << 20));
+}
+
 Result<std::vector<hsize_t>> dataset_dims(hid_t dset) {
   Handle space(H5Dget_space(dset));
   const int rank = H5Sget_simple_extent_ndims(space.get());
@@ -410,6 +418,7 @@ Result<std::vector<std::uint64_t>> read_uint_array_attr(hid_t obj, const char* n
 Result<std::vector<std::string>> read_string_dataset(hid_t parent, const char* name, hsize_t* cols) {
   Handle d(H5Dopen2(parent, name, H5P_DEFAULT));
   if (!d.valid()) return input_error(std::string("dataset ") + name + " is missing");
+  if (!chunks_plausible(d.get())) return input_error(std::string("dataset ") + name + " has a chunk larger than, or outside, the file");
   auto dims = dataset_dims(d.get());
   if (!dims) return dims.error();
   if (dims->empty() || dims->size() > 2) return input_error(std::string("dataset ") + name + " has the wrong shape");

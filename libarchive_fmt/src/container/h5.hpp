@@ -101,6 +101,9 @@ std::uint64_t chunk_bytes(hid_t dset);
 // whole, is larger than max_chunk_bytes (always true for an unchunked dataset). HDF5 allocates a buffer of the
 // stored size a chunk's index gives before it reads it: fuzz_archive found a damaged index entry of 4 GB.
 bool chunks_plausible(hid_t dset, std::uint64_t file_bytes, std::uint64_t max_chunk_bytes);
+// The same against the dataset's own file: no chunk outside it, none above twice its size plus 1 MiB (mocarc
+// compresses nothing through HDF5). Every reader of a dataset calls it before H5Dread.
+bool chunks_plausible(hid_t dset);
 // Reads a whole numeric dataset as `mem_type` into out (resized to elements * elem_bytes / sizeof(T)).
 // Rejects datasets with more than max_elems elements before allocating (a lying file cannot exhaust memory).
 template <class T>
@@ -118,6 +121,7 @@ Result<std::vector<T>> read_numeric_dataset(hid_t parent, const char* name, hid_
   Handle ftype(H5Dget_type(d.get()));
   if (H5Tget_class(ftype.get()) != H5Tget_class(mem_type))
     return input_error(std::string("dataset ") + name + " has the wrong element type");
+  if (!chunks_plausible(d.get())) return input_error(std::string("dataset ") + name + " has a chunk larger than, or outside, the file");
   std::vector<T> out(static_cast<std::size_t>(n));
   if (n > 0 && H5Dread(d.get(), mem_type, H5S_ALL, H5S_ALL, transfer_plist(), out.data()) < 0)
     return verification_error(std::string("dataset ") + name + " cannot be read: " + error_stack_text());
