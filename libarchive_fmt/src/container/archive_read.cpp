@@ -231,20 +231,6 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
   impl->file = h5::Handle(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
   if (!impl->file.valid()) return input_error(path + ": cannot open the archive: " + h5::error_stack_text());
   const hid_t f = impl->file.get();
-  // No dataset may have a chunk larger than the file could hold (mocarc compresses nothing through HDF5) or a
-  // stored chunk outside the file: HDF5 allocates a chunk's buffer before it reads it (fuzz_archive: a damaged
-  // chunk index entry of 4 GB, a 4 GB allocation). Damage the walk itself finds is reported where it was before
-  // (verify's digests).
-  if (auto objects = fixity::walk(f)) {
-    const std::uint64_t file_bytes = std::filesystem::file_size(path, ec);
-    const std::uint64_t limit = 2 * file_bytes + (1u << 20);
-    for (const auto& o : *objects) {
-      if (o.is_group) continue;
-      h5::Handle d(H5Dopen2(f, o.path.c_str(), H5P_DEFAULT));
-      if (d.valid() && !h5::chunks_plausible(d.get(), file_bytes, limit))
-        return verification_error(path + ": " + o.path + ": a chunk larger than, or outside, the file: the archive is damaged");
-    }
-  }
   ArchiveSummary& S = impl->summary;
   auto need = [&](auto r, const char* where) -> decltype(r) {
     if (!r) return input_error(path + ": " + where + ": " + r.error().message);
@@ -457,6 +443,8 @@ Result<ArchiveReader> ArchiveReader::open(const std::string& path) {
     }
     impl->payload = h5::Handle(H5Dopen2(c.get(), "payload", H5P_DEFAULT));
     if (!impl->payload.valid()) return impl->fail("/codec/payload is missing");
+    // Every dataset read checks its chunks first (h5::chunks_plausible): HDF5 allocates a chunk's buffer before it
+    // reads it (fuzz_archive: a damaged chunk index entry of 4 GB). The payload is read later, segment by segment.
     if (!h5::chunks_plausible(impl->payload.get()))
       return verification_error(path + ": /codec/payload: a chunk larger than, or outside, the file: the archive is damaged");
     auto pdims = h5::dataset_dims(impl->payload.get());
