@@ -9,6 +9,4 @@ cd build-asan
 # HDF5 and FFTW keep small allocations until exit; leaks are not what this run is for.
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1:${ASAN_OPTIONS:-}"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:${UBSAN_OPTIONS:-}"
-# Left out: two study-fft accuracy tests whose 1e-9 targets are missed in this build's floating point (not a
-# sanitizer report; measured 2026-12-14, see the fixity branch notes). Everything else must pass.
-ctest --output-on-failure -j"$(nproc)" -E 'StudyFft\.(TinyBoundUsesFloat64AndImpossibleTargetFailsCleanly|ReferenceDecoderAgrees)' "$@"
+ctest --output-on-failure -j"$(nproc)" "$@"

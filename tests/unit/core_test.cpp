@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "container/layout.hpp"
 #include "mocarc/files.hpp"
 #include "mocarc/recording_io.hpp"
 #include "mocarc/recording.hpp"
@@ -15,6 +16,19 @@ namespace mocarc {
 TEST(Sha256, KnownVectors) {
   EXPECT_EQ(sha256_hex(std::string()), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   EXPECT_EQ(sha256_hex(std::string("abc")), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+}
+
+// The stored error tables are float32 and never below the measured errors (spec/FORMAT.md §3.6). Runs in the
+// sanitizer build too: GCC 12 at -O2 with AddressSanitizer was seen to drop a double -> float -> double round trip.
+TEST(Layout, RoundUpFloat32IsAFloatNotBelow) {
+  for (double x : {-66.430480155941154, 0.1, 1.0 / 3.0, 0.4998765, 1e-9, 123456.789, -1e-30, 0.0, 3.0}) {
+    volatile double xv = x;  // not a constant the compiler folds
+    const double r = mocarc::layout::round_up_float32(xv);
+    EXPECT_GE(r, x) << x;
+    EXPECT_EQ(r, static_cast<double>(static_cast<float>(r))) << x;
+    EXPECT_LE(r - x, std::fabs(x) * 1.2e-7) << x;  // within one float32 ulp
+  }
+  EXPECT_TRUE(std::isinf(mocarc::layout::round_up_float32(INFINITY)));
 }
 
 TEST(Recording, ResizeMakesAllGaps) {

@@ -157,9 +157,15 @@ struct WindowCode {
   std::size_t k() const { return coefs.size(); }
 };
 
+// The value a window's coefficient has once stored (float32 unless the window is promoted to float64), as the
+// decoder reads it back. Through volatile floats: GCC 12.2 at -O2 with -fsanitize=address drops this double ->
+// float -> double round trip (plain casts, std::complex<float>, even std::bit_cast through uint32 all come back
+// unrounded: checked on a 10-line program), so the sanitizer build's encoder checked unrounded coefficients that
+// pack_segment then stored rounded, and its decode missed tiny targets by float32 rounding (3e-5 for 1e-9).
 std::complex<double> stored_value(std::complex<double> c, bool float64) {
   if (float64) return c;
-  return {static_cast<double>(static_cast<float>(c.real())), static_cast<double>(static_cast<float>(c.imag()))};
+  volatile float re = static_cast<float>(c.real()), im = static_cast<float>(c.imag());
+  return {static_cast<double>(re), static_cast<double>(im)};
 }
 
 // ---------------------------------------------------------------------------------------------------------------
