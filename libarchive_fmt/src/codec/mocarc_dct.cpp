@@ -77,6 +77,35 @@ inline std::uint64_t coefficient_bits_fixed(std::uint64_t a, const std::array<st
   return a < kBitsTableSize ? table[a] : static_cast<std::uint64_t>(std::llround(coefficient_bits_formula(a) * kFixedBitsScale));
 }
 
+// Estimated correction bits per frame of a block whose error is Gaussian with variance var: P(|e| > bound) =
+// erfc(z), z = bound / sqrt(2 var), times the bits of one correction (its position, sign and magnitude:
+// kCorrBits* plus the magnitude's length, 2 log2(sigma / (2 bound)) = -2 log2(2 sqrt(2) z) when positive).
+// A function of z alone.
+double correction_bits_exact(double z) {
+  const double p = std::max(std::erfc(z), 1e-9);
+  return p * (kCorrBitsFixed + kCorrBitsPerLog * -std::log2(p) + 2.0 * std::max(0.0, -std::log2(2.0 * std::sqrt(2.0) * z)));
+}
+// The same through a table in z (linear interpolation, steps of 1/512; beyond z = 4.5, erfc(z) < 1e-9 and the
+// value is constant): erfc and two log2 per tried cutoff were a fifth of the encoder's instructions (callgrind,
+// choreonet/14 at 0.5 mm), the interpolation moves the estimate by < 1e-6 bits per frame.
+constexpr double kZStepInv = 512.0, kZMax = 4.5, kZMin = 1.0 / 64;
+double correction_bits_per_frame(double var, double bound) {
+  static const std::vector<double> table = [] {
+    std::vector<double> t(static_cast<std::size_t>(kZMax * kZStepInv) + 2);
+    for (std::size_t i = 0; i < t.size(); ++i) t[i] = correction_bits_exact(static_cast<double>(i) / kZStepInv);
+    return t;
+  }();
+  static const double beyond = correction_bits_exact(kZMax + 1.0);
+  if (!(var > 0)) return beyond;
+  const double z = bound / std::sqrt(2.0 * var);
+  if (z >= kZMax) return beyond;
+  if (z < kZMin) return correction_bits_exact(z);
+  const double u = z * kZStepInv;
+  const std::size_t i = static_cast<std::size_t>(u);
+  const double f = u - static_cast<double>(i);
+  return table[i] + f * (table[i + 1] - table[i]);
+}
+
 struct Cutoff {
   std::size_t k = 0;  // coefficients at or above k are coded as zero
   double bits = 0;    // the estimated size of the block with that cutoff
@@ -90,60 +119,51 @@ struct Cutoff {
 // variance of the dropped energy plus the quantization error (orthonormal DCT: energies add), so
 // P(|e| > bound) = erfc(bound / sqrt(2 var)). Measured over the dance files (0.5 mm): 2.12 -> 2.04 bits per
 // coordinate; an exhaustive search over 7 cutoffs with the real coder reached 2.02 at 7x the encode time.
-// coef and q (the values to code and their quantization) may stop at L < N: the cutoffs tried are then
-// those <= L, and tail_after is the energy of the values beyond L (never coded).
-Cutoff choose_cutoff(std::span<const double> coef, std::span<const std::int64_t> q, double tail_after, double step,
-                     double bound, std::size_t n, std::size_t N) {
-  const std::size_t L = coef.size();
-  // The cutoffs tried: 0, 4, ..., 64, then every 16th, and L. The sums each needs (coefficient bits and
-  // quantization error below it, energy above it) are summed per segment between two of them: independent
-  // short sums instead of three running sums over every coefficient (one dependent add per coefficient each).
-  thread_local std::vector<std::size_t> at;
-  thread_local std::vector<double> seg_bits, seg_qerr, seg_energy;
-  at.clear();
-  for (std::size_t K = 0;; K += (K < 64 ? 4 : 16)) {
-    K = std::min(K, L);
-    at.push_back(K);
-    if (K == L) break;
+// The values a cutoff is chosen over: the first head.size() from `head` (a prediction residual, spec §3.1), the
+// others from `rest` (the channel's own spectrum and its quantization); energy(k) is the energy of the values
+// at and above k (all N, also beyond the cutoffs tried).
+struct Spectrum {
+  std::span<const double> head_coef, rest_coef;
+  std::span<const std::int64_t> head_q, rest_q;
+  std::span<const double> head_tail, rest_tail;  // suffix energies: head_tail[k] for k < head size, else rest_tail[k]
+  std::size_t head_size() const { return head_coef.size(); }
+  double energy(std::size_t k) const { return k < head_tail.size() ? head_tail[k] : rest_tail[k]; }
+  std::int64_t q(std::size_t k) const { return k < head_q.size() ? head_q[k] : rest_q[k]; }
+};
+
+// Bits and quantization error of values [a, b) of one source.
+inline void add_block_sums(std::span<const double> coef, std::span<const std::int64_t> q, std::size_t a, std::size_t b,
+                           double step, const std::array<double, kBitsTableSize>& table, double& bits, double& e2) {
+  for (std::size_t k = a; k < b; ++k) {
+    const std::uint64_t m = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);  // |q| < 2^62
+    const double e = std::fabs(coef[k]) - static_cast<double>(m) * step;
+    bits += coefficient_bits(m, table);
+    e2 += e * e;
   }
-  const std::size_t S = at.size();
-  seg_bits.assign(S, 0.0);
-  seg_qerr.assign(S, 0.0);
-  seg_energy.assign(S, 0.0);
+}
+
+// The cutoffs tried are 0, 4, ..., 64, then every 16th, and L (<= N). The coefficient bits and quantization
+// error below a cutoff are summed per stretch between two of them (short independent sums), only as far as a
+// cutoff can still win: the bits never decrease and the corrections cost >= 0, so the search stops at the
+// first cutoff whose bits alone reach the best estimate (the values above it are never visited).
+Cutoff choose_cutoff(const Spectrum& sp, std::size_t L, double step, double bound, std::size_t n, std::size_t N) {
   const auto& table = coefficient_bits_table();
-  for (std::size_t i = 0; i + 1 < S; ++i) {
-    double b = 0, e2 = 0, en = 0;
-    for (std::size_t k = at[i]; k < at[i + 1]; ++k) {
-      const std::uint64_t a = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);  // |q| < 2^62
-      const double e = std::fabs(coef[k]) - static_cast<double>(a) * step;
-      b += coefficient_bits(a, table);
-      e2 += e * e;
-      en += coef[k] * coef[k];
-    }
-    seg_bits[i] = b;
-    seg_qerr[i] = e2;
-    seg_energy[i] = en;
-  }
-  // tail[i]: the energy at and above at[i] (plus the values beyond L), by a suffix sum over the segments.
-  thread_local std::vector<double> tail;
-  tail.assign(S, tail_after);
-  for (std::size_t i = S - 1; i-- > 0;) tail[i] = tail[i + 1] + seg_energy[i];
   Cutoff best{L, std::numeric_limits<double>::infinity()};
   const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
-  double bits = 0, qerr = 0;  // below at[i]
-  for (std::size_t i = 0; i < S; ++i) {
-    const std::size_t K = at[i];
-    // bits never decreases and the corrections cost >= 0: no later cutoff can beat the best (exact pruning).
+  const std::size_t H = std::min(sp.head_size(), L);
+  double bits = 0, qerr = 0;  // below K
+  for (std::size_t K = 0;;) {
     if (bits >= best.bits) break;
-    const double var = (qerr + tail[i]) * inv_n;
-    double p = var > 0 ? std::erfc(bound / std::sqrt(2.0 * var)) : 0.0;
-    p = std::max(p, 1e-9);
-    const double per_corr = kCorrBitsFixed + kCorrBitsPerLog * -std::log2(p) +
-                            2.0 * std::max(0.0, std::log2(std::sqrt(var) / (2.0 * bound)));
-    const double cost = bits + nn * p * per_corr;
+    const double cost = bits + nn * correction_bits_per_frame((qerr + sp.energy(K)) * inv_n, bound);
     if (cost < best.bits) best = {K, cost};
-    bits += seg_bits[i];
-    qerr += seg_qerr[i];
+    if (K == L) break;
+    const std::size_t next = std::min(K + (K < 64 ? 4 : 16), L);
+    double b = 0, e2 = 0;
+    if (K < H) add_block_sums(sp.head_coef, sp.head_q, K, std::min(next, H), step, table, b, e2);
+    if (next > H) add_block_sums(sp.rest_coef, sp.rest_q, std::max(K, H), next, step, table, b, e2);
+    bits += b;
+    qerr += e2;
+    K = next;
   }
   return best;
 }
@@ -220,34 +240,40 @@ void draft_segment(std::span<const double> x, std::span<const std::uint8_t> vali
   d.tail.resize(N + 1);
   d.tail[N] = 0.0;
   for (std::size_t k = N; k-- > 0;) d.tail[k] = d.tail[k + 1] + d.coef[k] * d.coef[k];
-  d.direct = choose_cutoff(d.coef, d.q, 0.0, step, bound, n, N);
+  d.direct = choose_cutoff(Spectrum{{}, d.coef, {}, d.q, {}, d.tail}, N, step, bound, n, N);
   std::size_t K = 0;
   for (std::size_t k = 0; k < d.direct.k; ++k)
     if (d.q[k] != 0) K = k + 1;
   d.qd.assign(d.q.begin(), d.q.begin() + static_cast<std::ptrdiff_t>(K));
 }
 
-// The residual of segment j predicted from the reference's coefficients q_ref with weight w (spec §3.1):
-// y[k] = coef[k] - pred[k] * step and its quantization, for k < L (L >= q_ref.size()).
-void residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, std::size_t L,
-              std::vector<double>& y, std::vector<std::int64_t>& dq) {
-  y.assign(j.coef.begin(), j.coef.begin() + static_cast<std::ptrdiff_t>(L));
-  dq.assign(j.q.begin(), j.q.begin() + static_cast<std::ptrdiff_t>(L));
-  for (std::size_t k = 0; k < q_ref.size(); ++k) {
-    y[k] -= predict_coefficient_double(q_ref[k], weight) * j.step;
+// The values segment j codes when predicted from the reference's coefficients q_ref with weight w (spec §3.1):
+// y[k] = coef[k] - pred[k] * step and its quantization for k < q_ref.size() (y, dq, their suffix energies
+// y_tail), j's own spectrum above (pred = 0 there).
+Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, std::vector<double>& y,
+                  std::vector<std::int64_t>& dq, std::vector<double>& y_tail) {
+  const std::size_t Kr = q_ref.size();
+  y.resize(Kr);
+  dq.resize(Kr);
+  y_tail.resize(Kr);
+  for (std::size_t k = 0; k < Kr; ++k) {
+    y[k] = j.coef[k] - predict_coefficient_double(q_ref[k], weight) * j.step;
     dq[k] = quantize(y[k] / j.step, k == 0, kResidualDeadzone);
   }
+  double t = j.tail[Kr];
+  for (std::size_t k = Kr; k-- > 0;) y_tail[k] = t = t + y[k] * y[k];
+  return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
 }
 
 // Estimated bits of segment j predicted from `ref` with weight w, trying cutoffs up to max(K_ref, j's direct
 // cutoff) only (beyond both the residual is j's own spectrum, which the direct coding found not worth coding).
 double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned weight, std::size_t n) {
-  thread_local std::vector<double> y;
+  thread_local std::vector<double> y, y_tail;
   thread_local std::vector<std::int64_t> dq;
   const std::size_t N = j.coef.size();
   const std::size_t L = std::min(N, std::max(ref.qd.size(), j.direct.k));
-  residual(j, std::span(ref.qd).first(std::min(ref.qd.size(), L)), weight, L, y, dq);
-  return choose_cutoff(y, dq, j.tail[L], j.step, j.bound, n, N).bits;
+  const Spectrum sp = residual(j, std::span(ref.qd).first(std::min(ref.qd.size(), L)), weight, y, dq, y_tail);
+  return choose_cutoff(sp, L, j.step, j.bound, n, N).bits;
 }
 
 // Encoder choices of the references (not part of the format). References within a block form chains of at most
@@ -389,15 +415,16 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> 
   s.coefficients = d.qd;
   if (d.reference != kNoReference) {
     // The residual's own cutoff over all N coefficients; kept only if estimated smaller than the direct coding.
-    thread_local std::vector<double> y;
+    thread_local std::vector<double> y, y_tail;
     thread_local std::vector<std::int64_t> dq;
-    residual(d, ref, d.weight, N, y, dq);
-    const Cutoff cut = choose_cutoff(y, dq, 0.0, d.step, d.bound, n, N);
+    const Spectrum sp = residual(d, ref, d.weight, y, dq, y_tail);
+    const Cutoff cut = choose_cutoff(sp, N, d.step, d.bound, n, N);
     if (cut.bits < d.direct.bits) {
       std::size_t K = 0;
       for (std::size_t k = 0; k < cut.k; ++k)
-        if (dq[k] != 0) K = k + 1;
-      s.coefficients.assign(dq.begin(), dq.begin() + static_cast<std::ptrdiff_t>(K));
+        if (sp.q(k) != 0) K = k + 1;
+      s.coefficients.resize(K);
+      for (std::size_t k = 0; k < K; ++k) s.coefficients[k] = sp.q(k);
       s.reference = d.reference;
       s.weight = d.weight;
     }
