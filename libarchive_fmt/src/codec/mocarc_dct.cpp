@@ -343,10 +343,21 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
       if (edges[best].gain < gain) best = edges.size() - 1;
     }
     if (edges.size() == first) return;
+    // The other weights for the best of them: ranked by the fixed-point bits of j's coefficients minus the
+    // weighted reference's (a pass like the candidates' above), only the best estimated with the cutoff model.
+    // The nine dance files at 0.1 / 0.5 / 1.0 mm: 3.921 / 1.837 / 1.271 bits/coord as when all four were
+    // estimated, encode of choreonet/14 449.6 -> 423.3 M instructions at 0.5 mm (callgrind).
+    const SegmentDraft& dr = drafts[edges[best].r];
+    std::pair<std::int64_t, unsigned> best_w{std::numeric_limits<std::int64_t>::max(), kWeightOne};
     for (unsigned w : kOtherWeights) {
-      const double gain = dj.direct.bits - predicted_bits(dj, drafts[edges[best].r], w, n);
-      if (gain > edges[best].gain) edges[best] = {gain, j, edges[best].r, w};
+      std::int64_t bits = 0;
+      for (std::size_t k = 0; k < dr.qd.size(); ++k)
+        bits += static_cast<std::int64_t>(
+            coefficient_bits_fixed(magnitude(dj.q[k] - static_cast<std::int64_t>(predict_coefficient(dr.qd[k], w))), fixed));
+      best_w = std::min(best_w, std::pair<std::int64_t, unsigned>{bits, w});
     }
+    const double gain = dj.direct.bits - predicted_bits(dj, dr, best_w.second, n);
+    if (gain > edges[best].gain) edges[best] = {gain, j, edges[best].r, best_w.second};
   });
   std::vector<Edge> edges;
   for (const auto& e : edges_of) edges.insert(edges.end(), e.begin(), e.end());
