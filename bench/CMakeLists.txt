@@ -3,3 +3,7 @@ find_package(zfp CONFIG REQUIRED)  # Debian libzfp-dev: /usr/lib/x86_64-linux-gn
 add_executable(mocarc_bench mocarc_bench.cpp)
 target_link_libraries(mocarc_bench PRIVATE mocarc::archive_fmt zfp::zfp mocarc_deps mocarc_warnings)
 target_compile_definitions(mocarc_bench PRIVATE MOCARC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+# mocarc_train_init: the initial probabilities of mocarc-dct's models from the encoder's decisions (bench/train_init.sh).
+add_executable(mocarc_train_init mocarc_train_init.cpp)
+target_include_directories(mocarc_train_init PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
+target_link_libraries(mocarc_train_init PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)

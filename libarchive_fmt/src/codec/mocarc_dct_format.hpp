@@ -14,7 +14,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 3;       // spec §2: params "version" (v1, v2 are not decoded: never released)
+inline constexpr std::int64_t kFormatVersion = 4;       // spec §2: params "version" (v1-v3 are not decoded: never released)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
@@ -29,9 +29,11 @@ inline constexpr unsigned kMaxReferenceBytes = 5;        // spec §3.1: LEB128 o
 inline constexpr std::size_t kMaxReferenceDepth = 8;     // spec §3.1: longest chain of references a decoder follows
 inline constexpr std::int64_t kMaxCoefficient = std::int64_t{1} << 62;  // spec §4: |q| < 2^62
 
-// Coefficient contexts (spec §6.2).
+// Coefficient contexts (spec §6.1).
 inline constexpr unsigned kBands = 16;
-inline constexpr unsigned kClasses = 7;
+inline constexpr unsigned kClasses = 10;                 // classes of the context sum (zero, gt1, gt2)
+inline constexpr unsigned kRestRows = 28;                // half-octaves of the context sum (rest)
+inline constexpr unsigned kMsbLengths = 16;              // rest_msb: prefix lengths 2..15 (15: and longer)
 inline constexpr unsigned kGammaLen = 64;                // unary prefix positions of an adaptive gamma code
 
 // Probability models of one segment; all start at kProbInit (spec §5.2).
@@ -39,7 +41,7 @@ struct Models {
   std::uint16_t zero[kBands * kClasses];      // coefficient k >= 1 is zero
   std::uint16_t gt1[4 * kClasses];            // |q| > 1
   std::uint16_t gt2[4 * kClasses];            // |q| > 2
-  std::uint16_t rest[kClasses][kGammaLen];    // gamma prefix of |q| - 2
+  std::uint16_t rest[kRestRows][kGammaLen];   // gamma prefix of |q| - 2, by the row of the context sum
   std::uint16_t count[kGammaLen];             // gamma prefix of K + 1 (coefficients coded)
   std::uint16_t dc_zero[1];
   std::uint16_t dc[kGammaLen];                // gamma prefix of |q0|
@@ -48,6 +50,7 @@ struct Models {
   std::uint16_t cmag[kGammaLen];              // gamma prefix of |correction|
   std::uint16_t csign[3];                     // correction sign differs from the previous one's, by distance 1, 2, >= 3
   std::uint16_t gap_run[kGammaLen];           // gap prefix when the previous correction directly followed its predecessor
+  std::uint16_t rest_msb[kRestRows][kMsbLengths];  // first bit below the leading 1 of |q| - 2, by row and prefix length
   void reset();
 };
 
@@ -60,11 +63,25 @@ inline unsigned coefficient_band(std::size_t k) {
   const unsigned b = 3 + 2 * (l - 2) + half;
   return b < kBands ? b : kBands - 1;
 }
-// spec §6.1: class of the two previous magnitudes' sum.
+// spec §6.1: class of the context sum s (zero, gt1, gt2 models).
 inline unsigned magnitude_class(std::uint64_t s) {
-  // s <= 2: s; <= 4: 3; <= 8: 4; <= 16: 5; else 6 (a table: the branches were mispredicted in the decoder)
-  static constexpr std::uint8_t kClass[17] = {0, 1, 2, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 5, 5, 5, 5};
-  return s <= 16 ? kClass[s] : 6u;
+  // s <= 2: s; <= 4: 3; <= 8: 4; <= 16: 5 (a table: the branches were mispredicted in the decoder); above, one
+  // class per octave: 17-31: 6, 32-63: 7, 64-127: 8, >= 128: 9
+  static constexpr auto kClass = [] {
+    std::array<std::uint8_t, 128> t{};
+    for (unsigned v = 0; v < 128; ++v)
+      t[v] = static_cast<std::uint8_t>(v <= 2 ? v : v <= 4 ? 3 : v <= 8 ? 4 : v <= 16 ? 5 : v <= 31 ? 6 : v <= 63 ? 7 : 8);
+    return t;
+  }();
+  return s < 128 ? kClass[s] : kClasses - 1;
+}
+// spec §6.1: row of the context sum s (rest models): s for s < 2, then two rows per octave (by the bit below the
+// leading one), capped at kRestRows - 1: 2, 3, 4-5, 6-7, 8-11, 12-15, 16-23, ...
+inline unsigned rest_row(std::uint64_t s) {
+  if (s < 2) return static_cast<unsigned>(s);
+  const unsigned w = static_cast<unsigned>(std::bit_width(s));  // >= 2
+  const unsigned r = 2 * w - 2 + static_cast<unsigned>((s >> (w - 2)) & 1);
+  return r < kRestRows ? r : kRestRows - 1;
 }
 
 // What one segment holds once entropy-decoded (spec §4).
@@ -79,6 +96,10 @@ struct SegmentSymbols {
 
 // Entropy-codes `s` for a block of n frames (spec §4–6). Appends to out.
 void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out);
+// The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of Models'
+// fields): counts[i][b] += 1 for every decision b with model i. What the initial table is trained from
+// (bench/mocarc_train_init.cpp). counts must have sizeof(Models) / 2 entries.
+void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts);
 // Parses a segment for a block of n frames. all_gap is set for a block without valid samples.
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap);
 

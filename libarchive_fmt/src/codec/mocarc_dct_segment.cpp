@@ -43,18 +43,44 @@ namespace {
 
 unsigned bit_length(std::uint64_t v) { return static_cast<unsigned>(std::bit_width(v)); }
 
-// spec §5.4: adaptive Elias-gamma code of v >= 1 with prefix models m[0..63].
-void put_gamma(RangeEncoder& rc, std::uint16_t* m, std::uint64_t v) {
+// spec §5.4: adaptive Elias-gamma code of v >= 1 with prefix models m[0..63]. Coder: RangeEncoder, or the
+// model-bit counter of count_model_bits.
+template <class Coder>
+void put_gamma(Coder& rc, std::uint16_t* m, std::uint64_t v) {
   const unsigned len = bit_length(v);  // 1..64
   for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(m[i], 1);
   if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
   rc.encode_direct(v, len - 1);  // the leading 1 is implied
+}
+// spec §5.4: the same with the first bit below the leading 1 adaptive for a prefix length L >= 2, with model
+// msb[min(L, 15)] (v4: |q| - 2 of a coefficient; its L-2 lower bits stay direct).
+template <class Coder>
+void put_gamma_msb(Coder& rc, std::uint16_t* m, std::uint16_t* msb, std::uint64_t v) {
+  const unsigned len = bit_length(v);
+  for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(m[i], 1);
+  if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
+  if (len < 2) return;
+  rc.encode_bit(msb[std::min(len, kMsbLengths - 1)], static_cast<unsigned>((v >> (len - 2)) & 1));
+  rc.encode_direct(v, len - 2);
 }
 [[gnu::always_inline]] inline bool get_gamma(RangeDecoder& rc, std::uint16_t* m, std::uint64_t& v) {
   unsigned len = 1;
   while (len < kGammaLen && rc.decode_bit(m[len - 1]) == 1) ++len;
   const std::uint64_t low = rc.decode_direct(len - 1);
   v = (len == 64 ? 0 : (std::uint64_t{1} << (len - 1))) | low;
+  if (len == 64) v |= std::uint64_t{1} << 63;
+  return !rc.overrun();
+}
+[[gnu::always_inline]] inline bool get_gamma_msb(RangeDecoder& rc, std::uint16_t* m, std::uint16_t* msb, std::uint64_t& v) {
+  unsigned len = 1;
+  while (len < kGammaLen && rc.decode_bit(m[len - 1]) == 1) ++len;
+  if (len == 1) {
+    v = 1;
+    return !rc.overrun();
+  }
+  const std::uint64_t top = rc.decode_bit(msb[std::min(len, kMsbLengths - 1)]);
+  const std::uint64_t low = rc.decode_direct(len - 2);
+  v = (len == 64 ? 0 : (std::uint64_t{1} << (len - 1))) | (top << (len - 2)) | low;
   if (len == 64) v |= std::uint64_t{1} << 63;
   return !rc.overrun();
 }
@@ -76,22 +102,14 @@ std::uint64_t magnitude(std::int64_t v) {
 
 }  // namespace
 
-void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out) {
-  out.push_back(static_cast<std::uint8_t>(s.bound_shift));
-  out.push_back(static_cast<std::uint8_t>(s.step_code));
-  // spec §3.1: reference field, LEB128 of 0 (none) or channel + 1, then the weight byte.
-  std::uint64_t u = s.reference == kNoReference ? 0 : std::uint64_t{s.reference} + 1;
-  do {
-    out.push_back(static_cast<std::uint8_t>((u & 0x7F) | (u > 0x7F ? 0x80 : 0)));
-    u >>= 7;
-  } while (u != 0);
-  if (s.reference != kNoReference) out.push_back(static_cast<std::uint8_t>(s.weight));
-  Models m;
-  m.reset();
-  RangeEncoder rc(out);
+namespace {
+
+// spec §4-§6: the symbols of a segment's body, through the range coder (write_segment) or the counter of
+// count_model_bits.
+template <class Coder>
+void code_symbols(const SegmentSymbols& s, Models& m, Coder& rc) {
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
-  (void)n;
   if (K >= 1) {
     const std::int64_t q0 = s.coefficients[0];
     rc.encode_bit(m.dc_zero[0], q0 != 0);
@@ -103,7 +121,8 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;  // |q_{k-1}| ... |q_{k-4}|, DC excluded (spec §6.1)
   for (std::size_t k = 1; k < K; ++k) {
     const std::int64_t q = s.coefficients[k];
-    const unsigned band = coefficient_band(k), cls = magnitude_class(context_sum(prev1, prev2, prev3, prev4));
+    const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
+    const unsigned band = coefficient_band(k), cls = magnitude_class(sum);
     const std::uint64_t a = magnitude(q);
     rc.encode_bit(m.zero[band * kClasses + cls], a != 0);
     if (a != 0) {
@@ -112,7 +131,7 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
       rc.encode_bit(m.gt1[g], a > 1);
       if (a > 1) {
         rc.encode_bit(m.gt2[g], a > 2);
-        if (a > 2) put_gamma(rc, m.rest[cls], a - 2);
+        if (a > 2) put_gamma_msb(rc, m.rest[rest_row(sum)], m.rest_msb[rest_row(sum)], a - 2);
       }
     }
     prev4 = prev3;
@@ -140,7 +159,42 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
     run = i > 0 && g == 0;
     next = std::uint64_t{frame} + 1;
   }
+}
+
+// count_model_bits' coder: counts each adaptive decision by model index; direct bits are not modelled.
+struct ModelBitCounter {
+  const std::uint16_t* base;
+  std::span<std::array<std::uint64_t, 2>> counts;
+  void encode_bit(std::uint16_t& p, unsigned bit) { ++counts[static_cast<std::size_t>(&p - base)][bit != 0]; }
+  void encode_direct(std::uint64_t, unsigned) {}
+};
+
+}  // namespace
+
+void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out) {
+  out.push_back(static_cast<std::uint8_t>(s.bound_shift));
+  out.push_back(static_cast<std::uint8_t>(s.step_code));
+  // spec §3.1: reference field, LEB128 of 0 (none) or channel + 1, then the weight byte.
+  std::uint64_t u = s.reference == kNoReference ? 0 : std::uint64_t{s.reference} + 1;
+  do {
+    out.push_back(static_cast<std::uint8_t>((u & 0x7F) | (u > 0x7F ? 0x80 : 0)));
+    u >>= 7;
+  } while (u != 0);
+  if (s.reference != kNoReference) out.push_back(static_cast<std::uint8_t>(s.weight));
+  (void)n;
+  Models m;
+  m.reset();
+  RangeEncoder rc(out);
+  code_symbols(s, m, rc);
   rc.finish();
+}
+
+void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts) {
+  (void)n;
+  Models m;
+  m.reset();
+  ModelBitCounter c{reinterpret_cast<const std::uint16_t*>(&m), counts};
+  code_symbols(s, m, c);
 }
 
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap) {
@@ -198,7 +252,8 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   }
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
   for (std::size_t k = 1; k < K; ++k) {
-    const unsigned band = coefficient_band(k), cls = magnitude_class(context_sum(prev1, prev2, prev3, prev4));
+    const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
+    const unsigned band = coefficient_band(k), cls = magnitude_class(sum);
     std::uint64_t a = 0;
     std::int64_t q = 0;
     if (rc.decode_bit(m.zero[band * kClasses + cls])) {
@@ -208,7 +263,8 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
       if (rc.decode_bit(m.gt1[g])) {
         a = 2;
         if (rc.decode_bit(m.gt2[g])) {
-          if (!get_gamma(rc, m.rest[cls], v) || v >= kMaxMagnitude)
+          const unsigned row = rest_row(sum);
+          if (!get_gamma_msb(rc, m.rest[row], m.rest_msb[row], v) || v >= kMaxMagnitude)
             return verification_error("mocarc-dct segment: coefficient out of range");
           a = v + 2;
         }
