@@ -177,9 +177,9 @@ def main(argv):
         s = c * K + b
         return payload[int(index[s]):int(index[s + 1])]
 
-    if scheme == "mocarc-dct" and int(params.get("version", 0)) != mocarc_dct.VERSION:
-        print("%s: mocarc-dct bitstream version %s, this decoder reads %d" % (path, params.get("version"), mocarc_dct.VERSION),
-              file=sys.stderr)
+    if scheme == "mocarc-dct" and int(params.get("version", 0)) not in mocarc_dct.VERSIONS:
+        print("%s: mocarc-dct bitstream version %s, this decoder reads %s" % (path, params.get("version"),
+              " and ".join(map(str, mocarc_dct.VERSIONS))), file=sys.stderr)
         return 3
     x = np.zeros((C, nf))
     for c in range(C):
@@ -190,7 +190,8 @@ def main(argv):
                     if not 0 <= r < C:
                         raise ValueError("reference channel %d does not exist" % r)
                     return segment(r, b)
-                x[c, f0:f1] = mocarc_dct.decode_segment(segment(c, b), f1 - f0, float(params["bound"]), fetch, c)
+                x[c, f0:f1] = mocarc_dct.decode_segment(segment(c, b), f1 - f0, float(params["bound"]), fetch, c,
+                                                            int(params["version"]))
         elif scheme == "study-fft":
             p = dict(params, n_frames=nf, block_frames=L, n_blocks=K, n_channels=C)
             x[c] = study_fft.decode_channel(p, lambda b, c=c: segment(c, b))

@@ -12,7 +12,8 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 4  # spec §2: the codec parameter "version" this decoder reads
+VERSION = 4  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4)  # the versions this decoder reads (spec §9: version 3's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
@@ -24,6 +25,7 @@ STEP_CODE_BIAS = 128
 # spec §6.1
 BANDS = 16
 CLASSES = 10
+CLASSES_V3 = 7
 REST_ROWS = 28
 MSB_LENGTHS = 16
 GAMMA_LEN = 64
@@ -217,21 +219,92 @@ INIT_PROBS = [
     1090, 1226, 1337, 1422,
 ]
 
+# spec §9: version 3's table (its Appendix A), for the archives written with it.
+INIT_PROBS_V3 = [
+    31, 1024, 1024, 1024, 1024, 1024, 1024, 293, 158, 228, 128, 323, 100, 31, 1024, 1024,
+    1024, 512, 683, 205, 31, 1024, 1024, 1024, 1024, 512, 205, 31, 1024, 1024, 1024, 1024,
+    683, 228, 31, 1024, 1024, 1024, 1024, 683, 267, 31, 1024, 1024, 1024, 512, 171, 79,
+    31, 1024, 1024, 1024, 683, 71, 158, 31, 1024, 1024, 1024, 410, 328, 154, 31, 585,
+    742, 536, 538, 306, 194, 31, 1191, 874, 720, 553, 333, 202, 31, 1134, 1067, 792,
+    573, 315, 178, 33, 1278, 1001, 821, 496, 310, 172, 40, 1196, 1017, 808, 518, 305,
+    183, 59, 1186, 1026, 796, 532, 341, 201, 66, 1340, 1166, 985, 637, 349, 204, 93,
+    31, 158, 228, 114, 186, 32, 31, 1024, 1024, 1024, 410, 333, 140, 31, 1772, 1608,
+    1345, 925, 531, 273, 37, 1864, 1705, 1439, 1004, 557, 312, 100, 31, 158, 228, 114,
+    98, 95, 31, 1024, 1024, 1024, 819, 111, 189, 31, 1707, 1473, 1330, 973, 592, 297,
+    36, 1741, 1563, 1355, 1010, 616, 336, 98, 91, 48, 31, 31, 57, 96, 172, 242,
+    387, 518, 618, 731, 828, 1141, 1182, 1131, 1519, 1820, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1277, 1583, 1662, 1434, 630, 410, 683, 1170,
+    512, 1536, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1175, 1526, 1741, 1730, 1401, 1170, 1024, 683,
+    683, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 962, 1403, 1719, 1849, 1644, 819, 614, 1024,
+    819, 1024, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 648, 1103, 1572, 1810, 1864, 1631, 853, 768,
+    683, 819, 1024, 683, 683, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 363, 709, 1205, 1632, 1820, 1824, 1342, 1073,
+    1117, 1024, 512, 1024, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 66, 130, 246, 396, 520, 599, 670, 758,
+    853, 939, 1046, 1184, 1342, 1378, 1508, 1577, 1552, 1820, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 31, 31, 31, 31, 31, 31, 190, 256,
+    1087, 1912, 2017, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 31, 31, 31, 31, 31, 31, 31, 59,
+    105, 181, 288, 424, 581, 654, 805, 1018, 1202, 1352, 1479, 1862, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 31, 31, 56, 179, 469, 562, 692,
+    552, 318, 875, 2017, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1030, 1045, 821, 753, 862, 982, 1139,
+    1232, 1429, 1658, 2017, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1551, 1772, 1741, 1717, 1675, 1324, 1268,
+    1807, 1365, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1221, 465, 861, 1327, 1520, 1245, 835,
+    751, 800, 948, 1116, 1511, 1754, 1991, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+    1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024,
+]
 
-# spec §5.2: the model table; offsets into one flat list of 2868 probabilities.
-def _layout():
-    sizes = [("zero", BANDS * CLASSES), ("gt1", 4 * CLASSES), ("gt2", 4 * CLASSES), ("rest", REST_ROWS * GAMMA_LEN),
+
+# spec §5.2: the model table; offsets into one flat list of 2868 probabilities (version 3: 1004).
+def _layout(version):
+    classes, rest = (CLASSES, REST_ROWS) if version >= 4 else (CLASSES_V3, CLASSES_V3)
+    sizes = [("zero", BANDS * classes), ("gt1", 4 * classes), ("gt2", 4 * classes), ("rest", rest * GAMMA_LEN),
              ("count", GAMMA_LEN), ("dc_zero", 1), ("dc", GAMMA_LEN), ("ncorr", GAMMA_LEN), ("gap", GAMMA_LEN),
-             ("cmag", GAMMA_LEN), ("csign", 3), ("gap_run", GAMMA_LEN), ("rest_msb", REST_ROWS * MSB_LENGTHS)]
+             ("cmag", GAMMA_LEN), ("csign", 3), ("gap_run", GAMMA_LEN)]
+    if version >= 4:
+        sizes.append(("rest_msb", REST_ROWS * MSB_LENGTHS))
     off, o = {}, 0
     for name, size in sizes:
         off[name] = o
         o += size
-    assert o == len(INIT_PROBS)
+    assert o == len(INIT_PROBS if version >= 4 else INIT_PROBS_V3)
     return off
 
 
-OFFSET = _layout()
+OFFSET = _layout(4)
+OFFSET_V3 = _layout(3)
 
 
 class RangeDecoder:
@@ -364,7 +437,7 @@ def transform_length(n):
         m += 1
 
 
-def parse_segment(data, n):
+def parse_segment(data, n, version=VERSION):
     """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block."""
     data = bytes(data)
     if len(data) == 0:
@@ -394,46 +467,53 @@ def parse_segment(data, n):
         pos += 1
     if len(data) < pos + 4:
         raise ValueError("segment is shorter than its header")
-    probs = list(INIT_PROBS)
+    if version not in VERSIONS:
+        raise ValueError("bitstream version %r is not read by this decoder" % (version,))
+    v4 = version >= 4
+    off = OFFSET if v4 else OFFSET_V3
+    classes = CLASSES if v4 else CLASSES_V3
+    probs = list(INIT_PROBS if v4 else INIT_PROBS_V3)
     rc = RangeDecoder(data[pos:])
     N = transform_length(n)
-    K = _gamma(rc, probs, OFFSET["count"]) - 1                            # spec §4
+    K = _gamma(rc, probs, off["count"]) - 1                            # spec §4
     if K > N:
         raise ValueError("coefficient count out of range")
     q = [0] * K
     if K >= 1:
-        if rc.bit(probs, OFFSET["dc_zero"]):
+        if rc.bit(probs, off["dc_zero"]):
             neg = rc.direct(1)
-            a = _gamma(rc, probs, OFFSET["dc"])
+            a = _gamma(rc, probs, off["dc"])
             if a >= MAX_MAGNITUDE:
                 raise ValueError("DC out of range")
             q[0] = -a if neg else a
     prev1 = prev2 = prev3 = prev4 = 0
     for k in range(1, K):
         csum = prev1 + (prev2 + prev3 + prev4 + 1) // 2                   # spec §6.1
-        band, cls, row = coefficient_band(k), magnitude_class(csum), rest_row(csum)
+        band, cls, row = coefficient_band(k), min(magnitude_class(csum), classes - 1), rest_row(csum)
         a = 0
-        if rc.bit(probs, OFFSET["zero"] + band * CLASSES + cls):
+        if rc.bit(probs, off["zero"] + band * classes + cls):
             neg = rc.direct(1)
-            g = min(band // 4, 3) * CLASSES + cls
+            g = min(band // 4, 3) * classes + cls
             a = 1
-            if rc.bit(probs, OFFSET["gt1"] + g):
+            if rc.bit(probs, off["gt1"] + g):
                 a = 2
-                if rc.bit(probs, OFFSET["gt2"] + g):
-                    a = _gamma_msb(rc, probs, OFFSET["rest"] + row * GAMMA_LEN,
-                                   OFFSET["rest_msb"] + row * MSB_LENGTHS) + 2
+                if rc.bit(probs, off["gt2"] + g):
+                    if v4:
+                        a = _gamma_msb(rc, probs, off["rest"] + row * GAMMA_LEN, off["rest_msb"] + row * MSB_LENGTHS) + 2
+                    else:
+                        a = _gamma(rc, probs, off["rest"] + cls * GAMMA_LEN) + 2
                     if a - 2 >= MAX_MAGNITUDE:
                         raise ValueError("coefficient out of range")
             q[k] = -a if neg else a
         prev4, prev3, prev2, prev1 = prev3, prev2, prev1, min(a, 1 << 20)
     if K >= 1 and q[K - 1] == 0:
         raise ValueError("last coded coefficient is zero")
-    n_corr = _gamma(rc, probs, OFFSET["ncorr"]) - 1                       # spec §4 step 5
+    n_corr = _gamma(rc, probs, off["ncorr"]) - 1                       # spec §4 step 5
     if n_corr > n:
         raise ValueError("correction count out of range")
     corrections, nxt, run = [], 0, False
     for i in range(n_corr):                                               # spec §4 step 6
-        g = _gamma(rc, probs, OFFSET["gap_run" if run else "gap"]) - 1
+        g = _gamma(rc, probs, off["gap_run" if run else "gap"]) - 1
         frame = nxt + g
         if frame >= n:
             raise ValueError("correction position out of range")
@@ -442,9 +522,9 @@ def parse_segment(data, n):
             neg = rc.direct(1)
         else:
             prev_frame, prev_v = corrections[-1]
-            differs = rc.bit(probs, OFFSET["csign"] + min(frame - prev_frame, 3) - 1)
+            differs = rc.bit(probs, off["csign"] + min(frame - prev_frame, 3) - 1)
             neg = (prev_v < 0) != bool(differs)
-        v = _gamma(rc, probs, OFFSET["cmag"])
+        v = _gamma(rc, probs, off["cmag"])
         corrections.append((frame, -v if neg else v))
         nxt = frame + 1
     if not rc.finished_cleanly():
@@ -453,7 +533,7 @@ def parse_segment(data, n):
     return seg
 
 
-def _coefficients(seg, n, fetch, channel, links):
+def _coefficients(seg, n, fetch, channel, links, version=VERSION):
     """spec §3.1: the coefficients q of a parsed segment reached after `links` references; returns (q, chain)."""
     if links > MAX_REFERENCE_DEPTH:
         raise ValueError("chain of references is longer than %d (or a cycle)" % MAX_REFERENCE_DEPTH)
@@ -462,10 +542,10 @@ def _coefficients(seg, n, fetch, channel, links):
         return q, 0
     if fetch is None or r == channel:
         raise ValueError("reference channel %d is invalid" % r)
-    ref = parse_segment(fetch(r), n)
+    ref = parse_segment(fetch(r), n, version)
     if ref is None:
         raise ValueError("reference channel %d is all-gap" % r)
-    ref_q, chain = _coefficients(ref, n, fetch, r, links + 1)
+    ref_q, chain = _coefficients(ref, n, fetch, r, links + 1, version)
     if links + chain + 1 > MAX_REFERENCE_DEPTH:
         raise ValueError("chain of references is longer than %d" % MAX_REFERENCE_DEPTH)
     q += [0] * max(0, len(ref_q) - len(q))
@@ -476,14 +556,15 @@ def _coefficients(seg, n, fetch, channel, links):
     return q, chain + 1
 
 
-def decode_segment(data, n, bound, fetch=None, channel=None):
+def decode_segment(data, n, bound, fetch=None, channel=None, version=VERSION):
     """Decodes one segment of a block of n frames (spec §3-§7). Returns float64[n].
 
-    fetch(r): the bytes of channel r's segment of the same block, needed if this segment is predicted (§3.1)."""
-    seg = parse_segment(data, n)
+    fetch(r): the bytes of channel r's segment of the same block, needed if this segment is predicted (§3.1);
+    version: the codec parameter "version" (§2)."""
+    seg = parse_segment(data, n, version)
     if seg is None:
         return np.zeros(n)
-    q, _ = _coefficients(seg, n, fetch, channel, 0)
+    q, _ = _coefficients(seg, n, fetch, channel, 0, version)
     seg_bound = bound * 2.0 ** (-seg["bound_shift"] / 8.0)                # spec §3
     step = seg_bound * 2.0 ** ((seg["step_code"] - STEP_CODE_BIAS) / 16.0)  # spec §3
     N = transform_length(n)

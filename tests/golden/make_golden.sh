@@ -3,9 +3,8 @@
 # expected decoded output (<name>.expected.csv, shortest round-trip numbers) and inspect facts
 # (<name>.inspect.json). golden_test.cpp decodes every archive under tests/golden/ in every test run.
 #
-# Run it ONLY when a new format version is released (then keep the old folders: they are decoded for as long
-# as the project exists), or, before a version is released, when its bitstream changes (e.g. a codec change
-# on the unreleased version: the codec engineer reruns it and commits the result). Never regenerate the
+# Run it when a new format version or a new mocarc-dct bitstream version appears (it makes the goldens that do
+# not exist yet; keep the old ones: they are decoded for as long as the project exists). Never regenerate the
 # archives of a released version: if they stop decoding, the reader is wrong.
 #
 # Usage: tests/golden/make_golden.sh [path/to/mocarc]      (default build/bin/mocarc)
@@ -46,16 +45,20 @@ if [ ! -f "$src/cmu_85_02_slice.trc" ]; then
   "$M" unpack "$tmp/fine.mocarc" -o "$src/cmu_85_02_slice.trc" --from 1 --to 3 >/dev/null
 fi
 
+# mocarc-dct's bitstream has its own version (spec/CODEC-mocarc-dct.md §2): its goldens of version 4 on are
+# named -mocarc-dct-v<N> (those without a suffix are version 3's, kept since mocarc reads them). An existing
+# golden is never overwritten: delete it first to remake it (only for a version not yet released).
+dct="$(sed -n 's/.*kFormatVersion = \([0-9]*\);.*/\1/p' "$root/libarchive_fmt/src/codec/mocarc_dct_format.hpp")"
 make() {  # name source [pack options]
   local name="$1" input="$2"; shift 2
-  rm -f "$out/$name".*
+  if [ -f "$out/$name.mocarc" ]; then echo "golden: $out/$name.mocarc exists, kept"; return; fi
   "$M" pack "$input" -o "$out/$name.mocarc" --meta title="mocarc golden archive $name" "$@" >/dev/null
   "$M" unpack "$out/$name.mocarc" -o "$out/$name.expected.csv" >/dev/null
   "$M" inspect --json "$out/$name.mocarc" >"$out/$name.inspect.json"
   echo "golden: $out/$name.mocarc ($(stat -c %s "$out/$name.mocarc") bytes)"
 }
-make synthetic-mocarc-dct "$src/synthetic.trc" --scheme mocarc-dct --max-error 0.05
+make "synthetic-mocarc-dct-v$dct" "$src/synthetic.trc" --scheme mocarc-dct --max-error 0.05
 make synthetic-study-fft "$src/synthetic.trc" --scheme study-fft --window 128 --overlap 32 --max-error 0.5
-make cmu-slice-mocarc-dct "$src/cmu_85_02_slice.trc" --scheme mocarc-dct --max-error 0.5
+make "cmu-slice-mocarc-dct-v$dct" "$src/cmu_85_02_slice.trc" --scheme mocarc-dct --max-error 0.5
 make cmu-slice-study-fft "$src/cmu_85_02_slice.trc" --scheme study-fft --window 64 --max-error 1
-make eb015pi-mocarc-dct "$root/samples/Eb015pi.c3d" --scheme mocarc-dct --max-error 0.5
+make "eb015pi-mocarc-dct-v$dct" "$root/samples/Eb015pi.c3d" --scheme mocarc-dct --max-error 0.5

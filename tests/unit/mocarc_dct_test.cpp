@@ -9,8 +9,11 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
+#include <string>
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/mocarc_dct_init.hpp"
 #include "codec/schemes.hpp"
 #include "mocarc/codec.hpp"
 #include "test_support.hpp"
@@ -397,4 +400,31 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
 }
 
 }  // namespace
+// The spec's tables of initial probabilities are the code's: Appendix A (version 4) and Appendix B (version 3),
+// so that a decoder written from the spec alone starts its models where mocarc does.
+std::vector<long> spec_appendix(const std::string& heading) {
+  std::ifstream f(std::filesystem::path(MOCARC_SOURCE_DIR) / "spec" / "CODEC-mocarc-dct.md");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string text = ss.str();
+  const std::size_t at = text.find(heading);
+  if (at == std::string::npos) return {};
+  const std::size_t open = text.find("```\n", at), close = text.find("```", open + 4);
+  std::vector<long> values;
+  std::string body = text.substr(open + 4, close - open - 4);
+  for (char& ch : body)
+    if (ch == ',') ch = ' ';
+  std::istringstream in(body);
+  for (long v; in >> v;) values.push_back(v);
+  return values;
+}
+
+TEST(MocarcDct, SpecTablesAreTheCodes) {
+  const std::vector<long> a = spec_appendix("## Appendix A"), b = spec_appendix("## Appendix B");
+  ASSERT_EQ(a.size(), std::size(detail::dct::kInitProbs));
+  ASSERT_EQ(b.size(), std::size(detail::dct::kInitProbsV3));
+  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], detail::dct::kInitProbs[i]) << "Appendix A value " << i;
+  for (std::size_t i = 0; i < b.size(); ++i) EXPECT_EQ(b[i], detail::dct::kInitProbsV3[i]) << "Appendix B value " << i;
+}
+
 }  // namespace mocarc

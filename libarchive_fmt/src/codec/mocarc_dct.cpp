@@ -545,15 +545,18 @@ class MocarcDct final : public Scheme {
 
 struct LayoutCheck {
   double base_bound = 0;
+  std::int64_t version = kFormatVersion;
 };
 
 Result<LayoutCheck> check_layout(const EncodedLayout& L) {
   if (L.scheme != kDefaultScheme) return verification_error("codec layout is not mocarc-dct: '" + L.scheme + "'");
   auto version = param_int(L.params, "version");
   if (!version) return version.error();
-  if (*version != kFormatVersion)
+  // spec §9: version 3's archives stay readable (its contexts and table); the encoder writes the newest.
+  if (*version < kOldestVersion || *version > kFormatVersion)
     return verification_error("mocarc-dct bitstream version " + std::to_string(*version) +
-                              " is not supported (this decoder reads version " + std::to_string(kFormatVersion) + " only)");
+                              " is not supported (this decoder reads versions " + std::to_string(kOldestVersion) + " to " +
+                              std::to_string(kFormatVersion) + ")");
   auto bound = param_double(L.params, "bound");
   if (!bound) return bound.error();
   if (!(std::isfinite(*bound) && *bound > 0)) return verification_error("mocarc-dct parameter 'bound' is not > 0");
@@ -561,7 +564,7 @@ Result<LayoutCheck> check_layout(const EncodedLayout& L) {
     return verification_error("mocarc-dct block_frames is out of range");
   const std::size_t want = (L.n_frames + L.block_frames - 1) / L.block_frames;
   if (L.n_blocks != want) return verification_error("mocarc-dct n_blocks does not match n_frames / block_frames");
-  return LayoutCheck{*bound};
+  return LayoutCheck{*bound, *version};
 }
 
 Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& options) const {
@@ -760,7 +763,7 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
     if (p.block == b) return {};
     auto bytes = fetch(c, b);
     if (!bytes) return bytes.error();
-    Status st = read_segment(*bytes, n, p.symbols, p.all_gap);
+    Status st = read_segment(*bytes, n, p.symbols, p.all_gap, chk->version);
     if (!st) return segment_error(c, b, st.error().message);
     p.block = b;
     return {};

@@ -75,6 +75,29 @@ inline unsigned magnitude_class(std::uint64_t s) {
   }();
   return s < 128 ? kClass[s] : kClasses - 1;
 }
+// Version 3 (spec §9; read for the archives written with it): 7 classes, the rest prefix by class, no rest_msb.
+inline constexpr std::int64_t kOldestVersion = 3;
+inline constexpr unsigned kClassesV3 = 7;
+struct ModelsV3 {
+  std::uint16_t zero[kBands * kClassesV3];
+  std::uint16_t gt1[4 * kClassesV3];
+  std::uint16_t gt2[4 * kClassesV3];
+  std::uint16_t rest[kClassesV3][kGammaLen];
+  std::uint16_t count[kGammaLen];
+  std::uint16_t dc_zero[1];
+  std::uint16_t dc[kGammaLen];
+  std::uint16_t ncorr[kGammaLen];
+  std::uint16_t gap[kGammaLen];
+  std::uint16_t cmag[kGammaLen];
+  std::uint16_t csign[3];
+  std::uint16_t gap_run[kGammaLen];
+  void reset();
+};
+inline unsigned magnitude_class_v3(std::uint64_t s) {
+  const unsigned c = magnitude_class(s);
+  return c < kClassesV3 ? c : kClassesV3 - 1;  // the same classes up to 6 (s > 16)
+}
+
 // spec §6.1: row of the context sum s (rest models): s for s < 2, then two rows per octave (by the bit below the
 // leading one), capped at kRestRows - 1: 2, 3, 4-5, 6-7, 8-11, 12-15, 16-23, ...
 inline unsigned rest_row(std::uint64_t s) {
@@ -100,8 +123,10 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
 // fields): counts[i][b] += 1 for every decision b with model i. What the initial table is trained from
 // (bench/mocarc_train_init.cpp). counts must have sizeof(Models) / 2 entries.
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts);
-// Parses a segment for a block of n frames. all_gap is set for a block without valid samples.
-Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap);
+// Parses a segment of bitstream `version` (kOldestVersion..kFormatVersion) for a block of n frames. all_gap is
+// set for a block without valid samples.
+Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
+                    std::int64_t version = kFormatVersion);
 
 // spec §3.1: pred[k] = (w * ref[k] + 8) >> 4 (floor), in exact integer arithmetic (|w * ref| < 2^70).
 __extension__ using Int128 = __int128;  // GCC and clang

@@ -18,6 +18,9 @@ constexpr bool init_probs_in_range() {
 }
 static_assert(init_probs_in_range(), "RangeDecoder::normalize renormalises once: it needs initial probabilities in [31, 2017]");
 
+static_assert(sizeof(ModelsV3) == sizeof(kInitProbsV3), "ModelsV3 and version 3's initial table must agree");
+void ModelsV3::reset() { std::memcpy(static_cast<void*>(this), kInitProbsV3, sizeof(kInitProbsV3)); }
+
 void Models::reset() {
   // Every segment starts from the fixed table of spec Appendix A (independent decoding, spec §5.2).
   std::memcpy(static_cast<void*>(this), kInitProbs, sizeof(kInitProbs));
@@ -197,43 +200,28 @@ void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::arr
   code_symbols(s, m, c);
 }
 
-Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap) {
-  all_gap = false;
-  s.coefficients.clear();
-  s.corrections.clear();
-  if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
-  if (bytes[0] == kAllGapSegment) {
-    // spec §3: an all-gap block is exactly one byte.
-    if (bytes.size() != 1) return verification_error("mocarc-dct all-gap segment has trailing bytes");
-    all_gap = true;
-    return {};
+namespace {
+
+// The contexts of the coefficient magnitudes (spec §6.1): version 4's, and version 3's for its archives.
+struct ContextsV4 {
+  static constexpr unsigned kN = kClasses;
+  static unsigned cls(std::uint64_t sum) { return magnitude_class(sum); }
+  [[gnu::always_inline]] static bool rest(RangeDecoder& rc, Models& m, std::uint64_t sum, unsigned, std::uint64_t& v) {
+    const unsigned row = rest_row(sum);
+    return get_gamma_msb(rc, m.rest[row], m.rest_msb[row], v);
   }
-  if (bytes.size() < 3 + 4) return verification_error("mocarc-dct segment is shorter than its header");
-  s.bound_shift = bytes[0];
-  s.step_code = bytes[1];
-  // spec §3.1: reference field (LEB128, at most kMaxReferenceBytes bytes), then the weight if there is one.
-  std::size_t pos = 2;
-  std::uint64_t u = 0;
-  for (unsigned i = 0;; ++i) {
-    if (i == kMaxReferenceBytes || pos >= bytes.size())
-      return verification_error("mocarc-dct segment: reference field is damaged");
-    const std::uint8_t byte = bytes[pos++];
-    u |= std::uint64_t{byte & 0x7Fu} << (7 * i);
-    if ((byte & 0x80) == 0) {
-      if (i > 0 && byte == 0) return verification_error("mocarc-dct segment: reference field is not minimal");
-      break;
-    }
+};
+struct ContextsV3 {
+  static constexpr unsigned kN = kClassesV3;
+  static unsigned cls(std::uint64_t sum) { return magnitude_class_v3(sum); }
+  static bool rest(RangeDecoder& rc, ModelsV3& m, std::uint64_t, unsigned cls, std::uint64_t& v) {
+    return get_gamma(rc, m.rest[cls], v);
   }
-  s.reference = u == 0 ? kNoReference : static_cast<std::size_t>(u - 1);
-  s.weight = kWeightOne;
-  if (u != 0) {
-    if (pos >= bytes.size() || bytes[pos] == 0) return verification_error("mocarc-dct segment: prediction weight is 0 or missing");
-    s.weight = bytes[pos++];
-  }
-  if (bytes.size() < pos + 4) return verification_error("mocarc-dct segment is shorter than its header");
-  Models m;
-  m.reset();
-  RangeDecoder rc(bytes.data() + pos, bytes.size() - pos);
+};
+
+// spec §4-§6: the symbols of a segment's body.
+template <class Ctx, class M>
+Status read_body(RangeDecoder& rc, std::size_t n, SegmentSymbols& s, M& m) {
   std::uint64_t v = 0;
   const std::size_t N = transform_length(n);
   if (!get_gamma(rc, m.count, v) || v - 1 > N)
@@ -253,18 +241,17 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
   for (std::size_t k = 1; k < K; ++k) {
     const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
-    const unsigned band = coefficient_band(k), cls = magnitude_class(sum);
+    const unsigned band = coefficient_band(k), cls = Ctx::cls(sum);
     std::uint64_t a = 0;
     std::int64_t q = 0;
-    if (rc.decode_bit(m.zero[band * kClasses + cls])) {
+    if (rc.decode_bit(m.zero[band * Ctx::kN + cls])) {
       const bool neg = rc.decode_direct(1) != 0;
-      const unsigned g = std::min(band / 4, 3u) * kClasses + cls;
+      const unsigned g = std::min(band / 4, 3u) * Ctx::kN + cls;
       a = 1;
       if (rc.decode_bit(m.gt1[g])) {
         a = 2;
         if (rc.decode_bit(m.gt2[g])) {
-          const unsigned row = rest_row(sum);
-          if (!get_gamma_msb(rc, m.rest[row], m.rest_msb[row], v) || v >= kMaxMagnitude)
+          if (!Ctx::rest(rc, m, sum, cls, v) || v >= kMaxMagnitude)
             return verification_error("mocarc-dct segment: coefficient out of range");
           a = v + 2;
         }
@@ -304,6 +291,54 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   if (!rc.finished_cleanly())
     return verification_error("mocarc-dct segment is damaged (range coder did not end cleanly)");
   return {};
+}
+
+}  // namespace
+
+Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
+                    std::int64_t version) {
+  all_gap = false;
+  s.coefficients.clear();
+  s.corrections.clear();
+  if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
+  if (bytes[0] == kAllGapSegment) {
+    // spec §3: an all-gap block is exactly one byte.
+    if (bytes.size() != 1) return verification_error("mocarc-dct all-gap segment has trailing bytes");
+    all_gap = true;
+    return {};
+  }
+  if (bytes.size() < 3 + 4) return verification_error("mocarc-dct segment is shorter than its header");
+  s.bound_shift = bytes[0];
+  s.step_code = bytes[1];
+  // spec §3.1: reference field (LEB128, at most kMaxReferenceBytes bytes), then the weight if there is one.
+  std::size_t pos = 2;
+  std::uint64_t u = 0;
+  for (unsigned i = 0;; ++i) {
+    if (i == kMaxReferenceBytes || pos >= bytes.size())
+      return verification_error("mocarc-dct segment: reference field is damaged");
+    const std::uint8_t byte = bytes[pos++];
+    u |= std::uint64_t{byte & 0x7Fu} << (7 * i);
+    if ((byte & 0x80) == 0) {
+      if (i > 0 && byte == 0) return verification_error("mocarc-dct segment: reference field is not minimal");
+      break;
+    }
+  }
+  s.reference = u == 0 ? kNoReference : static_cast<std::size_t>(u - 1);
+  s.weight = kWeightOne;
+  if (u != 0) {
+    if (pos >= bytes.size() || bytes[pos] == 0) return verification_error("mocarc-dct segment: prediction weight is 0 or missing");
+    s.weight = bytes[pos++];
+  }
+  if (bytes.size() < pos + 4) return verification_error("mocarc-dct segment is shorter than its header");
+  RangeDecoder rc(bytes.data() + pos, bytes.size() - pos);
+  if (version >= 4) {
+    Models m;
+    m.reset();
+    return read_body<ContextsV4>(rc, n, s, m);
+  }
+  ModelsV3 m;
+  m.reset();
+  return read_body<ContextsV3>(rc, n, s, m);
 }
 
 Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q) {
