@@ -87,7 +87,9 @@ double correction_bits_exact(double z) {
 }
 // The same through a table in z (linear interpolation, steps of 1/512; beyond z = 4.5, erfc(z) < 1e-9 and the
 // value is constant): erfc and two log2 per tried cutoff were a fifth of the encoder's instructions (callgrind,
-// choreonet/14 at 0.5 mm), the interpolation moves the estimate by < 1e-6 bits per frame.
+// choreonet/14 at 0.5 mm). The interpolation moves the estimate by at most 1e-6 bits per frame for z >= 0.36
+// (var <= 3.9 bound^2) and 0.005 near z = 1/64, where a block's estimate is thousands of bits (measured on a
+// 4e-5 grid of z); the choices on the nine dance files came out the same.
 constexpr double kZStepInv = 512.0, kZMax = 4.5, kZMin = 1.0 / 64;
 double correction_bits_per_frame(double var, double bound) {
   static const std::vector<double> table = [] {
