@@ -505,7 +505,20 @@ class MocarcDct final : public Scheme {
     std::vector<std::size_t> chans;
     for (std::size_t c = 0; c < cs.n_channels; ++c)
       if (c % 3 == axis) chans.push_back(c);
-    std::vector<SegmentDraft> drafts(cs.n_channels);  // indexed by channel; the other axes' stay empty (all gap)
+    // Indexed by channel; the other axes' stay empty (all gap). This axis' drafts take their arrays from a pool
+    // kept per thread, one per channel of an axis, and give them back at the end: no allocation and zero-filling
+    // of fresh memory per block and axis (choreonet/14 at 0.5 mm: encode 425.7 -> 414.7 M instructions).
+    std::vector<SegmentDraft> drafts(cs.n_channels);
+    thread_local std::vector<SegmentDraft> pool;
+    if (pool.size() < chans.size()) pool.resize(chans.size());
+    for (std::size_t i = 0; i < chans.size(); ++i) std::swap(drafts[chans[i]], pool[i]);
+    struct GiveBack {
+      std::vector<SegmentDraft>& drafts;
+      const std::vector<std::size_t>& chans;
+      ~GiveBack() {
+        for (std::size_t i = 0; i < chans.size(); ++i) std::swap(drafts[chans[i]], pool[i]);
+      }
+    } give_back{drafts, chans};
     parallel_for(chans.size(), threads, [&](std::size_t i) {
       const std::size_t c = chans[i];
       thread_local std::vector<double> x;
