@@ -279,10 +279,12 @@ double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned w
 }
 
 // Encoder choices of the references (not part of the format). References within a block form chains of at most
-// kEncoderReferenceDepth links (spec §3.1), channels of the same axis only (c % 3), candidates pre-ranked by the change of the coefficient
-// bits over the reference's support when subtracting its coefficients, the best kCandidates of them
-// estimated with the cutoff model.
+// kEncoderReferenceDepth links (spec §3.1), channels of the same axis only (c % 3), kPreselected candidates
+// pre-selected by the change of the bits of the first kPreselectLength coefficients, these ranked by the change
+// of the coefficient bits over the reference's support when subtracting its coefficients, the best kCandidates
+// of them estimated with the cutoff model.
 constexpr std::size_t kCandidates = 3;
+constexpr std::size_t kPreselected = 16, kPreselectLength = 16;  // the pre-selection of the ranking (below)
 // Longest chain of references the encoder makes (the format allows kMaxReferenceDepth). Dance files, 0.5 / 1.0 mm
 // total bits/coord: depth 1 1.900 / 1.329, 2 1.881 / 1.311, 4 1.873 / 1.301, 8 1.870 / 1.297 (= unlimited).
 // A one-marker decode of choreonet/14 at 1.0 mm reads 4.9 segments per block at depth 1, 11.4 at depth 8.
@@ -317,9 +319,27 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
     // rank holds the best kCandidates so far, sorted by (value, r). A candidate's sum only grows, and a later r
     // ranks after an equal value, so its sum stops as soon as it cannot enter them (the same candidates as a
     // full sum of every r; choreonet/15 at 0.5 mm: 120 -> 76 M instructions in this function, callgrind).
+    // Pre-selection: the kPreselected candidates of best bit change over their first kPreselectLength
+    // coefficients (the DC and lowest frequencies, where most bits are) go on to the full ranking below. The nine
+    // dance files at 0.1 / 0.5 / 1.0 mm: 2253696 -> 2253809 codec bytes (+0.005 %), choreonet/14 at 0.5 mm
+    // encode 411.9 -> 386.7 M instructions (callgrind); 8 coefficients: 384.9 M, +0.016 %; 12 candidates +0.020 %.
+    thread_local std::vector<std::pair<std::int64_t, std::size_t>> pre;
+    pre.clear();
     for (std::size_t r = j % 3; r < C; r += 3) {
       const SegmentDraft& dr = drafts[r];
       if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step) continue;
+      const std::size_t P = std::min(kPreselectLength, dr.qd.size());
+      std::int64_t b = -static_cast<std::int64_t>(bits_j[P]);
+      for (std::size_t k = 0; k < P; ++k) b += static_cast<std::int64_t>(coefficient_bits_fixed(magnitude(dj.q[k] - dr.qd[k]), fixed));
+      pre.emplace_back(b, r);
+    }
+    if (pre.size() > kPreselected) {
+      std::nth_element(pre.begin(), pre.begin() + kPreselected, pre.end());
+      pre.resize(kPreselected);
+      std::sort(pre.begin(), pre.end(), [](const auto& a, const auto& z) { return a.second < z.second; });
+    }
+    for (const auto& [pre_bits, r] : pre) {
+      const SegmentDraft& dr = drafts[r];
       const std::size_t K = dr.qd.size();
       const std::int64_t own = static_cast<std::int64_t>(bits_j[K]);
       // the sum must stay below own + (the worst kept value, < 0, once kCandidates are kept; else 0)
