@@ -7,3 +7,7 @@ target_compile_definitions(mocarc_bench PRIVATE MOCARC_SHARED_DATA_DIR="${PROJEC
 add_executable(mocarc_train_init mocarc_train_init.cpp)
 target_include_directories(mocarc_train_init PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
 target_link_libraries(mocarc_train_init PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)
+# mocarc_msym_probe: an experiment: bitstream v4's symbols through a multi-symbol adaptive range coder (bench/README.md).
+add_executable(mocarc_msym_probe mocarc_msym_probe.cpp)
+target_include_directories(mocarc_msym_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
+target_link_libraries(mocarc_msym_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)
