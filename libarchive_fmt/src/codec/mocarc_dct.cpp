@@ -378,6 +378,12 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
             coefficient_bits_fixed(magnitude(dj.q[k] - static_cast<std::int64_t>(predict_coefficient(dr.qd[k], w))), fixed));
       best_w = std::min(best_w, std::pair<std::int64_t, unsigned>{bits, w});
     }
+    // Not estimated when the ranking finds it no better than w = 16 (the nine dance files at 0.1 + 0.5 + 1.0 mm:
+    // 2253809 -> 2253691 codec bytes; choreonet/14 at 0.5 mm encode 384.8 -> 378.5 M instructions, callgrind).
+    std::int64_t bits16 = std::numeric_limits<std::int64_t>::max();
+    for (const auto& [v, r] : rank)
+      if (r == edges[best].r) bits16 = v + static_cast<std::int64_t>(bits_j[dr.qd.size()]);
+    if (best_w.first >= bits16) return;
     const double gain = dj.direct.bits - predicted_bits(dj, dr, best_w.second, n);
     if (gain > edges[best].gain) edges[best] = {gain, j, edges[best].r, best_w.second};
   });
