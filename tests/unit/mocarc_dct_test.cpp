@@ -218,6 +218,36 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
 
 // spec §3.1: a reference to the segment's own channel, to a channel that does not exist, or a cycle of
 // references is damaged.
+// spec §2: the encoder's layout. 2048-frame blocks, except one block for a recording of at most 8192 frames whose
+// last block would be shorter than 512 frames; either decodes within the bound.
+TEST(MocarcDct, ShortLastBlockJoinsOneBlock) {
+  using detail::dct::encoder_block_frames;
+  EXPECT_EQ(encoder_block_frames(100), 2048u);
+  EXPECT_EQ(encoder_block_frames(2048), 2048u);
+  EXPECT_EQ(encoder_block_frames(2049), 2049u);
+  EXPECT_EQ(encoder_block_frames(2559), 2559u);
+  EXPECT_EQ(encoder_block_frames(2560), 2048u);
+  EXPECT_EQ(encoder_block_frames(4096), 2048u);
+  EXPECT_EQ(encoder_block_frames(4499), 4499u);
+  EXPECT_EQ(encoder_block_frames(5051), 2048u);
+  EXPECT_EQ(encoder_block_frames(8192), 2048u);
+  EXPECT_EQ(encoder_block_frames(8193), 2048u);  // longer recordings keep 2048-frame blocks
+  EXPECT_EQ(encoder_block_frames(6500), 6500u);
+  EXPECT_EQ(encoder_block_frames(10500), 2048u);
+  for (std::size_t frames : {2300u, 4771u}) {
+    const ChannelSet cs = make_channels(frames, 6, 0.2, 0.02, 21);
+    EncodeOptions o;
+    o.target.value = 0.5;
+    auto enc = dct_scheme().encode(cs, o);
+    ASSERT_TRUE(enc.ok()) << enc.error().message;
+    EXPECT_EQ(enc->layout.block_frames, frames == 2300 ? 2300u : 2048u);
+    EXPECT_EQ(enc->layout.n_blocks, frames == 2300 ? 1u : 3u);
+    auto dec = decode_all(dct_scheme(), *enc);
+    ASSERT_TRUE(dec.ok()) << dec.error().message;
+    EXPECT_LE(max_valid_error(cs, *dec), 0.5);
+  }
+}
+
 TEST(MocarcDct, BadReferencesAreErrors) {
   const ChannelSet cs = make_channels(3000, 9, 0.2, 0.0, 12);
   EncodeOptions o;
@@ -372,7 +402,8 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   if (std::system("/usr/bin/python3 -c 'import numpy' >/dev/null 2>&1") != 0)
     GTEST_SKIP() << "/usr/bin/python3 with numpy is absent: skipping the reference-decoder check";
   test::TempDir dir;
-  ChannelSet cs = make_channels(4500, 6, 0.3, 0.05, 14, 500.0);
+  // 4771 frames: blocks of 2048, 2048 and 675 (an odd transform length, spec §7.1), with references.
+  ChannelSet cs = make_channels(4771, 6, 0.3, 0.05, 14, 500.0);
   for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[5 * cs.n_frames + f] = 0;  // an all-gap channel
   EncodeOptions o;
   o.target.value = 0.5;

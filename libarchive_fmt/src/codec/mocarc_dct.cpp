@@ -618,7 +618,7 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   L.scheme = std::string(kDefaultScheme);
   L.n_frames = cs.n_frames;
   L.n_channels = cs.n_channels;
-  L.block_frames = kDefaultBlockFrames;
+  L.block_frames = encoder_block_frames(cs.n_frames);
   L.n_blocks = (cs.n_frames + L.block_frames - 1) / L.block_frames;
   set.segments.resize(L.n_channels * L.n_blocks);
   std::vector<std::size_t> kept(L.n_channels * L.n_blocks, 0);  // non-zero coefficients per segment
@@ -876,7 +876,9 @@ namespace mocarc {
 std::future<void> warm_up_async(std::size_t n_frames, std::size_t block_frames, bool forward, bool inverse) {
   return std::async(std::launch::async, [=] {
     (void)sha256_hex(std::span<const std::uint8_t>());  // OpenSSL's one-time set-up
-    const std::size_t bf = block_frames ? block_frames : detail::dct::kDefaultBlockFrames;
+    const std::size_t bf = block_frames       ? block_frames
+                           : n_frames != 0    ? detail::dct::encoder_block_frames(n_frames)
+                                              : detail::dct::kDefaultBlockFrames;
     std::vector<std::size_t> lengths;
     if (n_frames == 0 || n_frames >= bf) lengths.push_back(bf);
     if (n_frames % bf != 0) lengths.push_back(n_frames % bf);

@@ -16,6 +16,17 @@ namespace mocarc::detail::dct {
 
 inline constexpr std::int64_t kFormatVersion = 4;       // spec §2: params "version" (v1-v3 are not decoded: never released)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
+// spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
+// of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
+// block (a short last block costs its segments' fixed parts and models learnt afresh for few frames:
+// bench/README.md, the layout of short tails). Any block length decodes; this is the encoder's choice.
+inline constexpr std::size_t kMaxSingleBlockFrames = 8192;
+inline constexpr std::size_t kShortLastBlock = 512;
+inline std::size_t encoder_block_frames(std::size_t n_frames) {
+  const std::size_t tail = n_frames % kDefaultBlockFrames;
+  const bool one = n_frames > kDefaultBlockFrames && n_frames <= kMaxSingleBlockFrames && tail != 0 && tail < kShortLastBlock;
+  return one ? n_frames : kDefaultBlockFrames;
+}
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)
