@@ -533,7 +533,7 @@ class MocarcDct final : public Scheme {
       if (c % 3 == axis) chans.push_back(c);
     // Indexed by channel; the other axes' stay empty (all gap). This axis' drafts take their arrays from a pool
     // kept per thread, one per channel of an axis, and give them back at the end: no allocation and zero-filling
-    // of fresh memory per block and axis (choreonet/14 at 0.5 mm: encode 425.7 -> 414.7 M instructions).
+    // of fresh memory per block and axis (choreonet/14 at 0.5 mm: encode 425.7 -> 411.5 M instructions, callgrind).
     std::vector<SegmentDraft> drafts(cs.n_channels);
     thread_local std::vector<SegmentDraft> pool;
     if (pool.size() < chans.size()) pool.resize(chans.size());
