@@ -23,6 +23,7 @@
 #endif
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/mocarc_dct_rc.hpp"
 #include "mocarc/codec.hpp"
 #include "mocarc/recording_io.hpp"
 
@@ -81,41 +82,23 @@ struct Model {
 
 class Enc {
  public:
-  explicit Enc(std::vector<std::uint8_t>& out) : out_(out) {}
+  explicit Enc(std::vector<std::uint8_t>& out) : low_(out) {}
   void put(Model& m, unsigned s) {
     const std::uint32_t r = range_ >> kTotalBits;
     const std::uint32_t a = r * m.lo(s);
-    low_ += a;
+    low_.add(a);
     range_ = s + 1 == m.n ? range_ - a : r * (m.lo(s + 1) - m.lo(s));
     while (range_ < (1u << 24)) {
       range_ <<= 8;
-      shift_low();
+      low_.shift();
     }
     m.update(s);
   }
-  void finish() {
-    for (int i = 0; i < 5; ++i) shift_low();
-  }
+  void finish() { low_.finish(); }
 
  private:
-  void shift_low() {
-    if (static_cast<std::uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
-      const std::uint8_t carry = static_cast<std::uint8_t>(low_ >> 32);
-      if (!first_) out_.push_back(static_cast<std::uint8_t>(cache_ + carry));
-      first_ = false;
-      for (; pending_ > 0; --pending_) out_.push_back(static_cast<std::uint8_t>(0xFF + carry));
-      cache_ = static_cast<std::uint8_t>(low_ >> 24);
-    } else {
-      ++pending_;
-    }
-    low_ = (low_ & 0x00FFFFFFu) << 8;
-  }
-  std::vector<std::uint8_t>& out_;
-  std::uint64_t low_ = 0;
+  CarryLow low_;  // v4's byte output with its carry (codec/mocarc_dct_rc.hpp)
   std::uint32_t range_ = 0xFFFFFFFFu;
-  std::uint8_t cache_ = 0;
-  std::uint64_t pending_ = 0;
-  bool first_ = true;
 };
 
 class Dec {

@@ -16,41 +16,15 @@ inline constexpr std::uint16_t kProbInit = 1u << (kProbBits - 1);  // P(bit = 0)
 inline constexpr unsigned kAdaptShift = 4;                     // spec §5.2: p += (2048 - p) >> 4 after a 0
 inline constexpr std::uint32_t kTop = 1u << 24;                // spec §5.1: renormalise below 2^24
 
-class RangeEncoder {
+// The encoder's low register and its bytes (spec §5.1): LZMA's carry propagation through a cached byte and a
+// count of pending 0xFF bytes; the first byte, always 0, is not written. RangeEncoder's, and the multi-symbol
+// coder's of bench/mocarc_msym_probe.cpp.
+class CarryLow {
  public:
-  explicit RangeEncoder(std::vector<std::uint8_t>& out) : out_(out) {}
-
-  [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
-    const std::uint32_t bound = (range_ >> kProbBits) * p;
-    const std::uint32_t mask = bit ? ~0u : 0u;
-    low_ += bound & mask;
-    range_ = ((range_ - bound) & mask) | (bound & ~mask);
-    const std::uint32_t q = p;
-    p = static_cast<std::uint16_t>(q + ((((1u << kProbBits) - q) >> kAdaptShift) & ~mask) - ((q >> kAdaptShift) & mask));
-    if (range_ < kTop) {  // at most once (see RangeDecoder::normalize)
-      range_ <<= 8;
-      shift_low();
-    }
-  }
-  // Equiprobable bits, most significant first (spec §5.1).
-  void encode_direct(std::uint64_t value, unsigned n_bits) {
-    while (n_bits > 0) {
-      --n_bits;
-      range_ >>= 1;
-      if ((value >> n_bits) & 1u) low_ += range_;
-      while (range_ < kTop) {
-        range_ <<= 8;
-        shift_low();
-      }
-    }
-  }
-  // Writes the final 4 bytes of low (spec §5.1): afterwards the decoder's code register is exactly 0.
-  void finish() {
-    for (int i = 0; i < 5; ++i) shift_low();
-  }
-
- private:
-  void shift_low() {
+  explicit CarryLow(std::vector<std::uint8_t>& out) : out_(out) {}
+  [[gnu::always_inline]] void add(std::uint64_t v) { low_ += v; }
+  // Moves low's top byte out (after range <<= 8).
+  void shift() {
     if (static_cast<std::uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
       const std::uint8_t carry = static_cast<std::uint8_t>(low_ >> 32);
       if (!first_) out_.push_back(static_cast<std::uint8_t>(cache_ + carry));  // spec §5.1: LZMA's first byte is 0, dropped
@@ -62,13 +36,52 @@ class RangeEncoder {
     }
     low_ = (low_ & 0x00FFFFFFu) << 8;
   }
+  // Writes the final 4 bytes of low (spec §5.1): afterwards the decoder's code register is exactly 0.
+  void finish() {
+    for (int i = 0; i < 5; ++i) shift();
+  }
 
+ private:
   std::vector<std::uint8_t>& out_;
   std::uint64_t low_ = 0;
-  std::uint32_t range_ = 0xFFFFFFFFu;
   std::uint8_t cache_ = 0;
   std::uint64_t pending_ff_ = 0;
   bool first_ = true;
+};
+
+class RangeEncoder {
+ public:
+  explicit RangeEncoder(std::vector<std::uint8_t>& out) : low_(out) {}
+
+  [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
+    const std::uint32_t bound = (range_ >> kProbBits) * p;
+    const std::uint32_t mask = bit ? ~0u : 0u;
+    low_.add(bound & mask);
+    range_ = ((range_ - bound) & mask) | (bound & ~mask);
+    const std::uint32_t q = p;
+    p = static_cast<std::uint16_t>(q + ((((1u << kProbBits) - q) >> kAdaptShift) & ~mask) - ((q >> kAdaptShift) & mask));
+    if (range_ < kTop) {  // at most once (see RangeDecoder::normalize)
+      range_ <<= 8;
+      low_.shift();
+    }
+  }
+  // Equiprobable bits, most significant first (spec §5.1).
+  void encode_direct(std::uint64_t value, unsigned n_bits) {
+    while (n_bits > 0) {
+      --n_bits;
+      range_ >>= 1;
+      if ((value >> n_bits) & 1u) low_.add(range_);
+      while (range_ < kTop) {
+        range_ <<= 8;
+        low_.shift();
+      }
+    }
+  }
+  void finish() { low_.finish(); }
+
+ private:
+  CarryLow low_;
+  std::uint32_t range_ = 0xFFFFFFFFu;
 };
 
 // Reads from [data, data + size); bytes past the end are an error (overrun()), never a memory read.
