@@ -216,8 +216,6 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
   EXPECT_GE(static_cast<double>(detected), 0.95 * static_cast<double>(trials));
 }
 
-// spec §3.1: a reference to the segment's own channel, to a channel that does not exist, or a cycle of
-// references is damaged.
 // spec §2: the encoder's layout. 2048-frame blocks, except one block for a recording of at most 8192 frames whose
 // last block would be shorter than 512 frames; either decodes within the bound.
 TEST(MocarcDct, ShortLastBlockJoinsOneBlock) {
@@ -248,6 +246,8 @@ TEST(MocarcDct, ShortLastBlockJoinsOneBlock) {
   }
 }
 
+// spec §3.1: a reference to the segment's own channel, to a channel that does not exist, or a cycle of
+// references is damaged.
 TEST(MocarcDct, BadReferencesAreErrors) {
   const ChannelSet cs = make_channels(3000, 9, 0.2, 0.0, 12);
   EncodeOptions o;

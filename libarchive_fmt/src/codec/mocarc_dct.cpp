@@ -338,7 +338,8 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
       pre.resize(kPreselected);
       std::sort(pre.begin(), pre.end(), [](const auto& a, const auto& z) { return a.second < z.second; });
     }
-    for (const auto& [pre_bits, r] : pre) {
+    for (const auto& candidate : pre) {
+      const std::size_t r = candidate.second;
       const SegmentDraft& dr = drafts[r];
       const std::size_t K = dr.qd.size();
       const std::int64_t own = static_cast<std::int64_t>(bits_j[K]);
