@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -262,6 +263,19 @@ int main(int argc, char** argv) {
   // take capped every method below ~170 MB/s. The figures are then steady-state codec speed per core.
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  // And the heap is grown and faulted in once, before any timing: without it, whether a decode's output landed
+  // on reused pages or on fresh ones depended on how the encode before it had split the free memory, so the same
+  // decode ran at 2.4x different speeds in two builds (and in two block layouts of one file) that execute the
+  // same instructions (callgrind). With it, every timed run works in memory that has been touched before.
+  {
+    constexpr std::size_t kHeapReserve = std::size_t{256} << 20;  // > the peak heap of a whole run (97 MB RSS)
+    char* p = static_cast<char*>(std::malloc(kHeapReserve));
+    if (p) {
+      for (std::size_t i = 0; i < kHeapReserve; i += 4096) p[i] = 1;
+      asm volatile("" : : "r"(p) : "memory");  // the writes stay
+      std::free(p);
+    }
+  }
   std::string data = MOCARC_SHARED_DATA_DIR;
   std::vector<double> bounds = {0.1, 0.5, 1.0};
   int repeat = 3;

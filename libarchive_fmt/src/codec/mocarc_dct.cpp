@@ -148,9 +148,12 @@ inline void add_block_sums(std::span<const double> coef, std::span<const std::in
 // error below a cutoff are summed per stretch between two of them (short independent sums), only as far as a
 // cutoff can still win: the bits never decrease and the corrections cost >= 0, so the search stops at the
 // first cutoff whose bits alone reach the best estimate (the values above it are never visited).
-Cutoff choose_cutoff(const Spectrum& sp, std::size_t L, double step, double bound, std::size_t n, std::size_t N) {
+// With a limit, the search also stops where the bits reach it: the result is the same whenever its estimate is
+// below the limit (the true best lies before any cutoff whose bits alone reach the limit), else {L, limit}.
+Cutoff choose_cutoff(const Spectrum& sp, std::size_t L, double step, double bound, std::size_t n, std::size_t N,
+                     double limit = std::numeric_limits<double>::infinity()) {
   const auto& table = coefficient_bits_table();
-  Cutoff best{L, std::numeric_limits<double>::infinity()};
+  Cutoff best{L, limit};
   const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
   const std::size_t H = std::min(sp.head_size(), L);
   double bits = 0, qerr = 0;  // below K
@@ -238,7 +241,10 @@ void draft_segment(std::span<const double> x, std::span<const std::uint8_t> vali
   forward_dct(d.x, d.coef);
   d.x.resize(n);
   d.q.resize(N);
-  for (std::size_t k = 0; k < N; ++k) d.q[k] = quantize(d.coef[k] / step, k == 0);
+  // Times 1 / step rather than divided by it (a division costs several multiplications): the two differ in the
+  // last bit or two, which moves a quantized value only at a near tie (none on the dance files: the same bytes).
+  const double inv_step = 1.0 / step;
+  for (std::size_t k = 0; k < N; ++k) d.q[k] = quantize(d.coef[k] * inv_step, k == 0);
   d.tail.resize(N + 1);
   d.tail[N] = 0.0;
   for (std::size_t k = N; k-- > 0;) d.tail[k] = d.tail[k + 1] + d.coef[k] * d.coef[k];
@@ -258,9 +264,10 @@ Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, un
   y.resize(Kr);
   dq.resize(Kr);
   y_tail.resize(Kr);
+  const double inv_step = 1.0 / j.step;  // as in draft_segment
   for (std::size_t k = 0; k < Kr; ++k) {
     y[k] = j.coef[k] - predict_coefficient_double(q_ref[k], weight) * j.step;
-    dq[k] = quantize(y[k] / j.step, k == 0, kResidualDeadzone);
+    dq[k] = quantize(y[k] * inv_step, k == 0, kResidualDeadzone);
   }
   double t = j.tail[Kr];
   for (std::size_t k = Kr; k-- > 0;) y_tail[k] = t = t + y[k] * y[k];
@@ -269,13 +276,15 @@ Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, un
 
 // Estimated bits of segment j predicted from `ref` with weight w, trying cutoffs up to max(K_ref, j's direct
 // cutoff) only (beyond both the residual is j's own spectrum, which the direct coding found not worth coding).
-double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned weight, std::size_t n) {
+// Infinity if they are not below `limit` (a prediction that does not beat the limit is of no use to the caller).
+double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned weight, std::size_t n, double limit) {
   thread_local std::vector<double> y, y_tail;
   thread_local std::vector<std::int64_t> dq;
   const std::size_t N = j.coef.size();
   const std::size_t L = std::min(N, std::max(ref.qd.size(), j.direct.k));
   const Spectrum sp = residual(j, std::span(ref.qd).first(std::min(ref.qd.size(), L)), weight, y, dq, y_tail);
-  return choose_cutoff(sp, L, j.step, j.bound, n, N).bits;
+  const double bits = choose_cutoff(sp, L, j.step, j.bound, n, N, limit).bits;
+  return bits < limit ? bits : std::numeric_limits<double>::infinity();
 }
 
 // Encoder choices of the references (not part of the format). References within a block form chains of at most
@@ -313,9 +322,14 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
     thread_local std::vector<std::pair<std::int64_t, std::size_t>> rank;
     thread_local std::vector<std::uint64_t> bits_j;
     rank.clear();
-    bits_j.resize(dj.q.size() + 1);  // bits_j[k]: estimated bits (fixed point) of j's direct coefficients below k
+    // bits_j[k]: estimated bits (fixed point) of j's direct coefficients below k, for k up to the longest
+    // candidate's support (the sums below never look further).
+    std::size_t support = std::min(kPreselectLength, dj.q.size());
+    for (std::size_t r = j % 3; r < C; r += 3)
+      if (r != j && !drafts[r].all_gap) support = std::max(support, std::min(drafts[r].qd.size(), dj.q.size()));
+    bits_j.resize(support + 1);
     bits_j[0] = 0;
-    for (std::size_t k = 0; k < dj.q.size(); ++k) bits_j[k + 1] = bits_j[k] + coefficient_bits_fixed(magnitude(dj.q[k]), fixed);
+    for (std::size_t k = 0; k < support; ++k) bits_j[k + 1] = bits_j[k] + coefficient_bits_fixed(magnitude(dj.q[k]), fixed);
     // rank holds the best kCandidates so far, sorted by (value, r). A candidate's sum only grows, and a later r
     // ranks after an equal value, so its sum stops as soon as it cannot enter them (the same candidates as a
     // full sum of every r; choreonet/15 at 0.5 mm: 120 -> 76 M instructions in this function, callgrind).
@@ -360,7 +374,7 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
     const std::size_t first = edges.size();
     std::size_t best = first;
     for (std::size_t i = 0; i < m; ++i) {
-      const double gain = dj.direct.bits - predicted_bits(dj, drafts[rank[i].second], kWeightOne, n);
+      const double gain = dj.direct.bits - predicted_bits(dj, drafts[rank[i].second], kWeightOne, n, dj.direct.bits);
       if (gain <= 0) continue;
       edges.push_back({gain, j, rank[i].second, kWeightOne});
       if (edges[best].gain < gain) best = edges.size() - 1;
@@ -385,7 +399,7 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
     for (const auto& [v, r] : rank)
       if (r == edges[best].r) bits16 = v + static_cast<std::int64_t>(bits_j[dr.qd.size()]);
     if (best_w.first >= bits16) return;
-    const double gain = dj.direct.bits - predicted_bits(dj, dr, best_w.second, n);
+    const double gain = dj.direct.bits - predicted_bits(dj, dr, best_w.second, n, dj.direct.bits - edges[best].gain);
     if (gain > edges[best].gain) edges[best] = {gain, j, edges[best].r, best_w.second};
   });
   std::vector<Edge> edges;
@@ -624,18 +638,28 @@ Result<EncodedSet> MocarcDct::encode(const ChannelSet& cs, const EncodeOptions& 
   set.segments.resize(L.n_channels * L.n_blocks);
   std::vector<std::size_t> kept(L.n_channels * L.n_blocks, 0);  // non-zero coefficients per segment
 
-  // Per channel: the largest |x| (float32 margin) and, for error-rate targets, mean(1/|x|).
+  // Per channel: the largest |x| (float32 margin) and, for error-rate targets, mean(1/|x|) (a division per
+  // coordinate, not made for absolute targets).
+  const bool rate_target = options.target.kind != TargetKind::max_abs_error;
   std::vector<double> max_abs(cs.n_channels, 0.0), mean_inv(cs.n_channels, 0.0);
   for (std::size_t c = 0; c < cs.n_channels; ++c) {
     std::size_t nv = 0;
+    double m = 0;
+    bool finite = true;
+    const double* x = cs.x.data() + c * cs.n_frames;
+    const std::uint8_t* valid = cs.valid.data() + c * cs.n_frames;
     for (std::size_t f = 0; f < cs.n_frames; ++f) {
-      if (!cs.is_valid(c, f)) continue;
-      const double v = cs.value(c, f);
-      if (!std::isfinite(v)) return input_error("mocarc-dct: channel " + std::to_string(c) + " has a non-finite valid value");
-      max_abs[c] = std::max(max_abs[c], std::fabs(v));
+      if (!valid[f]) continue;
+      finite &= std::isfinite(x[f]);
+      m = std::max(m, std::fabs(x[f]));
+    }
+    if (!finite) return input_error("mocarc-dct: channel " + std::to_string(c) + " has a non-finite valid value");
+    max_abs[c] = m;
+    if (!rate_target) continue;
+    for (std::size_t f = 0; f < cs.n_frames; ++f) {
       // Eq. 2 leaves out coordinates of exactly 0, where it is undefined (spec/FORMAT.md §3.6).
-      if (v == 0) continue;
-      mean_inv[c] += 1.0 / std::fabs(v);
+      if (!valid[f] || x[f] == 0) continue;
+      mean_inv[c] += 1.0 / std::fabs(x[f]);
       ++nv;
     }
     if (nv) mean_inv[c] /= static_cast<double>(nv);

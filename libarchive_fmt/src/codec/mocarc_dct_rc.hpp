@@ -70,7 +70,9 @@ class RangeEncoder {
     while (n_bits > 0) {
       --n_bits;
       range_ >>= 1;
-      if ((value >> n_bits) & 1u) low_.add(range_);
+      // Without a branch on the bit: signs and low magnitude bits are coin flips, a branch on them mispredicts
+      // half the time.
+      low_.add(range_ & (0u - static_cast<std::uint32_t>((value >> n_bits) & 1u)));
       while (range_ < kTop) {
         range_ <<= 8;
         low_.shift();
