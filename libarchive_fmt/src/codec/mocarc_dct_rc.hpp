@@ -23,13 +23,18 @@ class CarryLow {
  public:
   explicit CarryLow(std::vector<std::uint8_t>& out) : out_(out) {}
   [[gnu::always_inline]] void add(std::uint64_t v) { low_ += v; }
-  // Moves low's top byte out (after range <<= 8).
-  void shift() {
+  // Moves low's top byte out (after range <<= 8). Inlined, so that a coder's state can stay in registers (an
+  // out-of-line call takes its address); the rare carry runs are not.
+  [[gnu::always_inline]] void shift() {
     if (static_cast<std::uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
       const std::uint8_t carry = static_cast<std::uint8_t>(low_ >> 32);
-      if (!first_) out_.push_back(static_cast<std::uint8_t>(cache_ + carry));  // spec §5.1: LZMA's first byte is 0, dropped
-      first_ = false;
-      for (; pending_ff_ > 0; --pending_ff_) out_.push_back(static_cast<std::uint8_t>(0xFF + carry));
+      if (pending_ff_ == 0 && !first_) {
+        out_.push_back(static_cast<std::uint8_t>(cache_ + carry));
+      } else {
+        emit_run(out_, first_, static_cast<std::uint8_t>(cache_ + carry), static_cast<std::uint8_t>(0xFF + carry), pending_ff_);
+        first_ = false;
+        pending_ff_ = 0;
+      }
       cache_ = static_cast<std::uint8_t>(low_ >> 24);
     } else {
       ++pending_ff_;
@@ -42,6 +47,13 @@ class CarryLow {
   }
 
  private:
+  // The cached byte (none before the first: spec §5.1, LZMA's first byte is 0 and dropped), then the pending
+  // 0xFFs. Static and by value: the coder's own state never has its address taken.
+  [[gnu::noinline]] static void emit_run(std::vector<std::uint8_t>& out, bool first, std::uint8_t byte, std::uint8_t ff,
+                                         std::uint64_t pending) {
+    if (!first) out.push_back(byte);
+    for (; pending > 0; --pending) out.push_back(ff);
+  }
   std::vector<std::uint8_t>& out_;
   std::uint64_t low_ = 0;
   std::uint8_t cache_ = 0;
@@ -131,7 +143,7 @@ class RangeDecoder {
       code_ = (code_ << 8) | next_byte();
     }
   }
-  std::uint32_t next_byte() {
+  [[gnu::always_inline]] std::uint32_t next_byte() {
     if (pos_ < size_) return data_[pos_++];
     overrun_ = true;  // damaged (truncated) segment: feed zeros, the caller reports the error
     return 0;

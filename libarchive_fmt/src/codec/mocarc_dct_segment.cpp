@@ -49,7 +49,7 @@ unsigned bit_length(std::uint64_t v) { return static_cast<unsigned>(std::bit_wid
 // spec §5.4: adaptive Elias-gamma code of v >= 1 with prefix models m[0..63]. Coder: RangeEncoder, or the
 // model-bit counter of count_model_bits.
 template <class Coder>
-void put_gamma(Coder& rc, std::uint16_t* m, std::uint64_t v) {
+[[gnu::always_inline]] inline void put_gamma(Coder& rc, std::uint16_t* m, std::uint64_t v) {
   const unsigned len = bit_length(v);  // 1..64
   for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(m[i], 1);
   if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
@@ -58,7 +58,7 @@ void put_gamma(Coder& rc, std::uint16_t* m, std::uint64_t v) {
 // spec §5.4: the same with the first bit below the leading 1 adaptive for a prefix length L >= 2, with model
 // msb[min(L, 15)] (v4: |q| - 2 of a coefficient; its L-2 lower bits stay direct).
 template <class Coder>
-void put_gamma_msb(Coder& rc, std::uint16_t* m, std::uint16_t* msb, std::uint64_t v) {
+[[gnu::always_inline]] inline void put_gamma_msb(Coder& rc, std::uint16_t* m, std::uint16_t* msb, std::uint64_t v) {
   const unsigned len = bit_length(v);
   for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(m[i], 1);
   if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
@@ -110,7 +110,7 @@ namespace {
 // spec §4-§6: the symbols of a segment's body, through the range coder (write_segment) or the counter of
 // count_model_bits.
 template <class Coder>
-void code_symbols(const SegmentSymbols& s, Models& m, Coder& rc) {
+[[gnu::always_inline]] inline void code_symbols(const SegmentSymbols& s, Models& m, Coder& rc) {
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
   if (K >= 1) {
@@ -214,14 +214,17 @@ struct ContextsV4 {
 struct ContextsV3 {
   static constexpr unsigned kN = kClassesV3;
   static unsigned cls(std::uint64_t sum) { return magnitude_class_v3(sum); }
-  static bool rest(RangeDecoder& rc, ModelsV3& m, std::uint64_t, unsigned cls, std::uint64_t& v) {
+  [[gnu::always_inline]] static bool rest(RangeDecoder& rc, ModelsV3& m, std::uint64_t, unsigned cls, std::uint64_t& v) {
     return get_gamma(rc, m.rest[cls], v);
   }
 };
 
-// spec §4-§6: the symbols of a segment's body.
+// spec §4-§6: the symbols of a segment's body. The decoder is a local whose address is never taken (everything
+// it calls is inlined), so that its range and code stay in registers: held in memory, every decision waited for
+// a store and a reload on its dependency chain.
 template <class Ctx, class M>
-Status read_body(RangeDecoder& rc, std::size_t n, SegmentSymbols& s, M& m) {
+Status read_body(std::span<const std::uint8_t> body, std::size_t n, SegmentSymbols& s, M& m) {
+  RangeDecoder rc(body.data(), body.size());
   std::uint64_t v = 0;
   const std::size_t N = transform_length(n);
   if (!get_gamma(rc, m.count, v) || v - 1 > N)
@@ -330,15 +333,15 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     s.weight = bytes[pos++];
   }
   if (bytes.size() < pos + 4) return verification_error("mocarc-dct segment is shorter than its header");
-  RangeDecoder rc(bytes.data() + pos, bytes.size() - pos);
+  const std::span<const std::uint8_t> body = bytes.subspan(pos);
   if (version >= 4) {
     Models m;
     m.reset();
-    return read_body<ContextsV4>(rc, n, s, m);
+    return read_body<ContextsV4>(body, n, s, m);
   }
   ModelsV3 m;
   m.reset();
-  return read_body<ContextsV3>(rc, n, s, m);
+  return read_body<ContextsV3>(body, n, s, m);
 }
 
 Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q) {
