@@ -95,6 +95,16 @@ TEST(MocarcDct, TransformsMatchTheDefiningSums) {
   }
 }
 
+// The FFTW wisdom the build embeds (libarchive_fmt/gen/make_fftw_wisdom.cpp) holds the plans of the even
+// transform lengths the encoder and decoder use, both directions: full blocks, last blocks, one-block layouts up
+// to 8192 frames. Not beyond (10240 = 2^11 * 5 is planned when used): the check itself can say no.
+TEST(MocarcDct, BuiltinWisdomHoldsTheTransformPlans) {
+  for (std::size_t n : {2048u, 960u, 100u, 2u, 4500u, 5184u, 8192u})
+    for (bool forward : {true, false}) EXPECT_TRUE(detail::dct::builtin_wisdom_has_plan(n, forward)) << n << " " << forward;
+  EXPECT_FALSE(detail::dct::builtin_wisdom_has_plan(10240, true));
+  EXPECT_FALSE(detail::dct::builtin_wisdom_has_plan(10240, false));
+}
+
 TEST(MocarcDct, BoundHoldsOnSmoothNoisyGappy) {
   for (double bound : {0.1, 0.5, 1.0}) {
     expect_bound(make_channels(5000, 6, 0.0, 0.0), bound);

@@ -166,6 +166,8 @@ void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, doubl
 // Makes (and keeps) the FFTW plan of the length-n transform in one direction, so that a later forward_dct /
 // inverse_dct of that length on any thread finds it made: planning costs 1-4 ms per length (warm_up_async).
 void prepare_transform(std::size_t n, bool forward);
+// Whether the wisdom embedded at build time holds the plan of even length n in that direction (for tests).
+bool builtin_wisdom_has_plan(std::size_t n, bool forward);
 
 // spec §7: out[frame] += (2 * bound) * c for the segment's corrections (frames < n); reconstruct's last step,
 // shared with the encoder's own reconstruction.

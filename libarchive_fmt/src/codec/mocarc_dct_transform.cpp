@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/mocarc_dct_plan.hpp"
 
 namespace mocarc::detail::dct {
 
@@ -66,18 +67,26 @@ struct EvenPlan {
   std::vector<double> cs, sn;  // cos, sin of pi k / (2N), k < N
 };
 
+// The build's wisdom for the even lengths (libarchive_fmt/gen/make_fftw_wisdom.cpp), imported before the first
+// plan; the caller holds the planner lock. Importing it takes ~3-4 ms, planning one length and direction without
+// it 1-7 ms (bench/README.md). Wisdom that does not fit the running FFTW or CPU is FFTW's to ignore: the plans
+// are then searched for as before.
+constexpr const char* kBuiltinWisdom =
+#include "mocarc_fftw_wisdom.inc"
+    ;
+bool import_wisdom_locked() {
+  static const bool imported = fftw_import_wisdom_from_string(kBuiltinWisdom) != 0;
+  return imported;
+}
+
 fftw_plan get_dft_plan(std::size_t n, bool forward) {
   static std::map<std::pair<std::size_t, int>, fftw_plan> plans;
   std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
   const auto key = std::make_pair(n, forward ? 1 : 0);
   auto it = plans.find(key);
   if (it != plans.end()) return it->second;
-  double* a = static_cast<double*>(fftw_malloc(sizeof(double) * (n + 2)));
-  fftw_complex* b = static_cast<fftw_complex*>(fftw_malloc(sizeof(fftw_complex) * (n / 2 + 1)));
-  fftw_plan p = forward ? fftw_plan_dft_r2c_1d(static_cast<int>(n), a, b, FFTW_ESTIMATE)
-                        : fftw_plan_dft_c2r_1d(static_cast<int>(n), b, a, FFTW_ESTIMATE | FFTW_DESTROY_INPUT);
-  fftw_free(a);
-  fftw_free(b);
+  import_wisdom_locked();
+  fftw_plan p = make_dft_plan(n, forward);
   plans.emplace(key, p);
   return p;
 }
@@ -107,6 +116,14 @@ const EvenPlan& even_plan(std::size_t n, bool forward) {
 }
 
 }  // namespace
+
+bool builtin_wisdom_has_plan(std::size_t n, bool forward) {
+  std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+  if (!import_wisdom_locked()) return false;
+  fftw_plan p = make_dft_plan(n, forward, FFTW_WISDOM_ONLY);
+  if (p) fftw_destroy_plan(p);
+  return p != nullptr;
+}
 
 void prepare_transform(std::size_t n, bool forward) {
   if (n == 0) return;
