@@ -71,9 +71,9 @@ struct EvenPlan {
 // plan; the caller holds the planner lock. Importing it takes ~3-4 ms, planning one length and direction without
 // it 1-7 ms (bench/README.md). Wisdom that does not fit the running FFTW or CPU is FFTW's to ignore: the plans
 // are then searched for as before.
-constexpr const char* kBuiltinWisdom =
+constexpr char kBuiltinWisdom[] = {
 #include "mocarc_fftw_wisdom.inc"
-    ;
+};
 bool import_wisdom_locked() {
   static const bool imported = fftw_import_wisdom_from_string(kBuiltinWisdom) != 0;
   return imported;
