@@ -68,7 +68,7 @@ struct EvenPlan {
 };
 
 // The build's wisdom for the even lengths (libarchive_fmt/gen/make_fftw_wisdom.cpp), imported before the first
-// plan; the caller holds the planner lock. Importing it takes ~3-4 ms, planning one length and direction without
+// plan; the caller holds the planner lock. Importing it takes ~4 ms, planning one length and direction without
 // it 1-7 ms (bench/README.md). Wisdom that does not fit the running FFTW or CPU is FFTW's to ignore: the plans
 // are then searched for as before.
 constexpr char kBuiltinWisdom[] = {
