@@ -14,7 +14,7 @@ target_compile_options(archive_fmt PRIVATE $<$<CONFIG:Release>:-falign-loops=32 
 # FFTW wisdom for mocarc-dct's even transform lengths, made at build time by the FFTW the library links and
 # embedded in it (libarchive_fmt/gen/make_fftw_wisdom.cpp): planning cost 1-7 ms per length and direction.
 add_executable(mocarc_make_fftw_wisdom gen/make_fftw_wisdom.cpp)
-target_include_directories(mocarc_make_fftw_wisdom PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(mocarc_make_fftw_wisdom PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mocarc_make_fftw_wisdom PRIVATE mocarc_warnings mocarc_deps)
 set(MOCARC_WISDOM_INC ${CMAKE_CURRENT_BINARY_DIR}/generated/mocarc_fftw_wisdom.inc)
 add_custom_command(

@@ -5,6 +5,7 @@
 #include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <initializer_list>
 #include <limits>
 #include <span>
 #include <string>
@@ -181,6 +182,13 @@ void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<
 
 // spec §7.1: the DCT length of a block of n frames: the smallest 2^a 3^b 5^c >= n (FFTW is fast there; a
 // prime-length last block was measured to cost more than the whole rest of a decode).
+// spec §7.1: whether n >= 1 is a transform length, 2^a 3^b 5^c.
+inline bool is_transform_length(std::size_t n) {
+  if (n == 0) return false;
+  for (std::size_t f : {2u, 3u, 5u})
+    while (n % f == 0) n /= f;
+  return n == 1;
+}
 std::size_t transform_length(std::size_t n);
 
 double segment_bound(double base_bound, unsigned bound_shift);  // spec §3

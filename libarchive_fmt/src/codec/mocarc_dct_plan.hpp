@@ -1,12 +1,14 @@
 // mocarc_dct_plan.hpp (private): how mocarc-dct makes the FFTW plans of its even-length transforms, shared by
 // the library (mocarc_dct_transform.cpp) and the build-time wisdom generator (libarchive_fmt/gen), so that the
-// wisdom it embeds is for exactly these problems. FFTW only: it is compiled into the generator alone.
+// wisdom it embeds is for exactly these problems. Header-only (FFTW and mocarc_dct_format.hpp's inline
+// functions): the generator links FFTW alone.
 #pragma once
 
 #include <fftw3.h>
 
 #include <cstddef>
-#include <initializer_list>
+
+#include "codec/mocarc_dct_format.hpp"
 
 namespace mocarc::detail::dct {
 
@@ -26,11 +28,6 @@ inline fftw_plan make_dft_plan(std::size_t n, bool forward, unsigned extra_flags
 // The lengths whose plans the build embeds as wisdom: every even transform length (spec §7.1: 2^a 3^b 5^c) up
 // to 8192, the longest block the encoder writes (encoder_block_frames). Others are planned when first used.
 inline constexpr std::size_t kWisdomMaxLength = 8192;
-inline bool is_wisdom_length(std::size_t n) {
-  if (n == 0 || n % 2 != 0 || n > kWisdomMaxLength) return false;
-  for (std::size_t p : {2u, 3u, 5u})
-    while (n % p == 0) n /= p;
-  return n == 1;
-}
+inline bool is_wisdom_length(std::size_t n) { return n % 2 == 0 && n <= kWisdomMaxLength && is_transform_length(n); }
 
 }  // namespace mocarc::detail::dct

@@ -27,12 +27,8 @@ void Models::reset() {
 }
 
 std::size_t transform_length(std::size_t n) {
-  for (std::size_t m = std::max<std::size_t>(n, 1);; ++m) {
-    std::size_t r = m;
-    for (std::size_t f : {2u, 3u, 5u})
-      while (r % f == 0) r /= f;
-    if (r == 1) return m;
-  }
+  for (std::size_t m = std::max<std::size_t>(n, 1);; ++m)
+    if (is_transform_length(m)) return m;
 }
 
 double segment_bound(double base_bound, unsigned bound_shift) {
