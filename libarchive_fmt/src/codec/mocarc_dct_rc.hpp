@@ -16,6 +16,23 @@ inline constexpr std::uint16_t kProbInit = 1u << (kProbBits - 1);  // P(bit = 0)
 inline constexpr unsigned kAdaptShift = 4;                     // spec §5.2: p += (2048 - p) >> 4 after a 0
 inline constexpr std::uint32_t kTop = 1u << 24;                // spec §5.1: renormalise below 2^24
 
+// spec §5.2's adaptation, p += (2048 - p) >> 4 after a 0 and p -= p >> 4 after a 1, as one step towards a target:
+// p + ((t - p) >> 4) (arithmetic shift, i.e. floor) with t = 2048 after a 0 and t = 15 after a 1, since
+// floor((15 - p) / 16) = -floor(p / 16) for every integer p. No branch on the bit and a third of the instructions.
+[[gnu::always_inline]] constexpr std::uint16_t adapt(std::uint16_t p, bool bit) {
+  const std::int32_t target = bit ? (1 << kAdaptShift) - 1 : 1 << kProbBits;
+  return static_cast<std::uint16_t>(p + ((target - static_cast<std::int32_t>(p)) >> kAdaptShift));
+}
+constexpr bool adapt_is_the_spec_rule() {
+  for (unsigned p = 0; p <= (1u << kProbBits); ++p) {
+    const auto q = static_cast<std::uint16_t>(p);
+    if (adapt(q, false) != p + (((1u << kProbBits) - p) >> kAdaptShift)) return false;
+    if (adapt(q, true) != p - (p >> kAdaptShift)) return false;
+  }
+  return true;
+}
+static_assert(adapt_is_the_spec_rule(), "adapt() must be spec §5.2's update for every probability");
+
 // The encoder's low register and its bytes (spec §5.1): LZMA's carry propagation through a cached byte and a
 // count of pending 0xFF bytes; the first byte, always 0, is not written. RangeEncoder's, and the multi-symbol
 // coder's of bench/mocarc_msym_probe.cpp.
@@ -70,8 +87,7 @@ class RangeEncoder {
     const std::uint32_t mask = bit ? ~0u : 0u;
     low_.add(bound & mask);
     range_ = ((range_ - bound) & mask) | (bound & ~mask);
-    const std::uint32_t q = p;
-    p = static_cast<std::uint16_t>(q + ((((1u << kProbBits) - q) >> kAdaptShift) & ~mask) - ((q >> kAdaptShift) & mask));
+    p = adapt(p, bit != 0);
     if (range_ < kTop) {  // at most once (see RangeDecoder::normalize)
       range_ <<= 8;
       low_.shift();
@@ -108,14 +124,12 @@ class RangeDecoder {
   // Branch-free on the bit (the caller branches on it anyway): the mispredicted branch is the caller's only.
   [[gnu::always_inline]] unsigned decode_bit(std::uint16_t& p) {
     const std::uint32_t bound = (range_ >> kProbBits) * p;
-    const std::uint32_t bit = code_ >= bound ? 1u : 0u;
-    const std::uint32_t mask = 0u - bit;  // all ones for a 1
-    code_ -= bound & mask;
-    range_ = ((range_ - bound) & mask) | (bound & ~mask);
-    const std::uint32_t q = p;
-    p = static_cast<std::uint16_t>(q + ((((1u << kProbBits) - q) >> kAdaptShift) & ~mask) - ((q >> kAdaptShift) & mask));
+    const bool bit = code_ >= bound;
+    code_ = bit ? code_ - bound : code_;
+    range_ = bit ? range_ - bound : bound;
+    p = adapt(p, bit);
     normalize();
-    return bit;
+    return bit ? 1u : 0u;
   }
   [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) {
     std::uint64_t v = 0;
