@@ -214,8 +214,8 @@ struct ChannelPlan {
 struct SegmentDraft {
   bool all_gap = true;
   double bound = 0, step = 0;
-  std::vector<double> x;         // the block, gaps filled (n values)
-  std::vector<double> coef;      // its DCT (N values)
+  std::size_t n = 0;             // frames of the block (the samples are the channel's own, not kept here)
+  std::vector<double> coef;      // the DCT of the block, gaps filled (N values)
   std::vector<std::int64_t> q;   // quantized coef, before the cutoff (N values)
   std::vector<double> tail;      // tail[k] = energy of coef[k..N-1]
   Cutoff direct;                 // cutoff and estimated bits of the direct coding
@@ -224,8 +224,10 @@ struct SegmentDraft {
   unsigned weight = kWeightOne;
 };
 
-// Drafts the direct coding of x (gaps filled) over one block.
-void draft_segment(std::span<const double> x, std::span<const std::uint8_t> valid, double bound, double step,
+// Drafts the direct coding of x (gaps filled, n values) over one block; x is extended to N values on the way.
+// The draft keeps no copy of the samples (encode_segment reads the channel's own): a block's drafts of every
+// channel of an axis are alive at once (choose_references), 16 KB less each at 2048 frames.
+void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, double bound, double step,
                    SegmentDraft& d) {
   const std::size_t n = x.size(), N = transform_length(n);
   d.reference = kNoReference;
@@ -234,12 +236,11 @@ void draft_segment(std::span<const double> x, std::span<const std::uint8_t> vali
   if (d.all_gap) return;
   d.bound = bound;
   d.step = step;
+  d.n = n;
   // spec §7.1: the transform runs over N >= n values; frames n..N-1 continue the last value (discarded).
-  d.x.assign(x.begin(), x.end());
-  d.x.resize(N, x[n - 1]);
+  x.resize(N, x[n - 1]);
   d.coef.resize(N);
-  forward_dct(d.x, d.coef);
-  d.x.resize(n);
+  forward_dct(x, d.coef);
   d.q.resize(N);
   // Times 1 / step rather than divided by it (a division costs several multiplications): the two differ in the
   // last bit or two, which moves a quantized value only at a near tie (none on the dance files: the same bytes).
@@ -446,12 +447,14 @@ struct SegmentStats {
   double weighted_sum = 0;    // sum of decoded_sum_weight(3 f + axis) * decoded (spec/FORMAT.md §8.2)
 };
 
-// Encodes one drafted segment into bytes whose decode is within `bound_seg` of x on valid samples.
+// Encodes one drafted segment into bytes whose decode is within the segment's bound of x (the channel's n samples
+// of the block, as recorded: only the valid ones are read) on valid samples.
 // ref: the reference's coded coefficients if d.reference is set. Returns the number of non-zero coefficients
 // kept (the study's count; corrections are not coefficients). What the decoder makes of the segment (the same
 // reconstruct() and add_corrections() on the same symbols) goes to `decoded` if it is not empty (n values),
 // and is measured into `stats` if it is not null (frames from f0, axis for the weights).
-std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> valid, std::span<const std::int64_t> ref,
+std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std::span<const std::uint8_t> valid,
+                           std::span<const std::int64_t> ref,
                            unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
                            std::vector<std::int64_t>& q, std::span<double> decoded, SegmentStats* stats,
                            std::size_t f0, unsigned axis) {
@@ -462,7 +465,7 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> 
     if (stats) *stats = {};
     return 0;
   }
-  const std::size_t n = d.x.size(), N = d.coef.size();
+  const std::size_t n = d.n, N = d.coef.size();
   SegmentSymbols s;
   s.bound_shift = bound_shift;
   s.step_code = step_code;
@@ -496,7 +499,7 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> 
   const double corr_step = 2.0 * d.bound;
   for (std::size_t i = 0; i < n; ++i) {
     if (!valid[i]) continue;
-    const double r = d.x[i] - rec[i];
+    const double r = x[i] - rec[i];
     if (std::fabs(r) <= d.bound) continue;
     const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
     if (v != 0) s.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
@@ -509,11 +512,11 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const std::uint8_t> 
     SegmentStats st;
     for (std::size_t i = 0; i < n; ++i) {
       if (!valid[i]) continue;
-      const double x = d.x[i], e = std::fabs(rec[i] - x);  // d.x holds the original at valid samples
+      const double xi = x[i], e = std::fabs(rec[i] - xi);
       st.max_abs_error = std::max(st.max_abs_error, std::isfinite(e) ? e : INFINITY);
       st.weighted_sum += decoded_sum_weight(3 * static_cast<std::uint64_t>(f0 + i) + axis) * rec[i];
-      if (x == 0) continue;
-      st.rate_sum += e / std::fabs(x);
+      if (xi == 0) continue;
+      st.rate_sum += e / std::fabs(xi);
       ++st.rate_count;
     }
     *stats = st;
@@ -590,7 +593,8 @@ class MocarcDct final : public Scheme {
           d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
       const std::span<double> decoded =
           set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
-      kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
+      kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.x.data() + c * cs.n_frames + f0, n),
+                                                std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
                                                 plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c],
                                                 decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0, axis);
       });
