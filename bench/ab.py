@@ -7,8 +7,8 @@ measured now and an "after" measured later compare the VM, not the change.
       wall-clock milliseconds of `BIN ARGS...` (e.g. two builds of mocarc: pack FILE -o OUT --force), and the
       median CPU milliseconds (user + system) of the same runs
   bench/ab.py bench ROUNDS BIN_A BIN_B ... -- ARGS...
-      mocarc_bench: the first mocarc-dct row's encode and decode MB/s (e.g. --only 14.c3d --bounds 0.5
-      --methods mocarc-dct --repeat 3)
+      mocarc_bench: the last mocarc-dct row's encode and decode MB/s, i.e. the total over the recordings (e.g.
+      --bounds 0.5 --methods mocarc-dct --repeat 3; with --only 14.c3d, that recording's)
 """
 import resource
 import statistics
@@ -49,7 +49,8 @@ def main(argv):
                     cpu[b].append((r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime) * 1e3)
                     continue
                 out = subprocess.run([b] + args, capture_output=True, text=True, check=False).stdout
-                row = next((l for l in out.splitlines() if l.startswith("| mocarc-dct")), None)
+                # the last row: the total over the recordings (the only row with --only)
+                row = next((l for l in reversed(out.splitlines()) if l.startswith("| mocarc-dct")), None)
                 if row is None:
                     sys.exit(f"{b}: no mocarc-dct row in its output")
                 f = [x.strip() for x in row.strip("|").split("|")]

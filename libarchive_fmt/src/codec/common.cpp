@@ -68,6 +68,9 @@ Status decode_parallel(const Scheme& scheme, const EncodedLayout& L, const Segme
                        const DecodeRequest& req, std::span<double> out, unsigned threads) {
   const std::size_t len = req.frame_end > req.frame_begin ? req.frame_end - req.frame_begin : 0;
   if (out.size() < req.channels.size() * len) return usage_error("decode: output buffer is too small");
+  // One thread: the one call, which writes the blocks straight into `out`, instead of parts decoded into a
+  // buffer and copied (the same values; mocarc_bench's decode, bench/README.md).
+  if (threads <= 1) return scheme.decode(L, fetch, req, out);
   return decode_parallel(scheme, L, fetch, req,
                          [&](std::span<const std::size_t> index, std::size_t f0, std::size_t f1, std::span<const double> v) {
                            const std::size_t n = f1 - f0;
