@@ -1,0 +1,156 @@
+// mocarc_xaxis_probe: an experiment, not a codec of mocarc. Measures what a context from the marker's previous axis
+// would save the coefficient decisions of bitstream v4 (spec/CODEC-mocarc-dct.md §6.1): the real encoder's
+// segments are parsed back, and the adaptive cost (v4's models, trained initial table, reset per segment, the
+// update rule of §5.2) of the zero, gt1, gt2, rest prefix and rest_msb decisions is summed twice: with v4's
+// contexts, and with every one of those models split by a bucket of |q| of the same marker's previous axis
+// (x for y, y for z; x keeps v4's) at the same coefficient index, in the same block (its final coefficients,
+// after its prediction). Direct bits and corrections are the same in both and are not counted.
+//
+// With --block, the bucket is of |q| of the same channel's previous block at the same index instead (the first
+// block keeps v4's).
+//
+// Usage: mocarc_xaxis_probe [--block] FILE...
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <string_view>
+#include <vector>
+
+#include "codec/mocarc_dct_format.hpp"
+#include "codec/mocarc_dct_rc.hpp"
+#include "mocarc/codec.hpp"
+#include "mocarc/recording_io.hpp"
+
+namespace {
+
+using namespace mocarc;
+using namespace mocarc::detail::dct;
+
+bool g_mode_block = false;        // --block: the context comes from the same channel's previous block instead
+constexpr unsigned kBuckets = 5;  // |q_prev_axis[k]| = 0, 1, 2-3, >= 4; 4: no previous axis (x)
+
+unsigned bucket(std::int64_t v) {
+  const std::uint64_t a = static_cast<std::uint64_t>(v < 0 ? -v : v);
+  return a == 0 ? 0u : a == 1 ? 1u : a < 4 ? 2u : 3u;
+}
+
+struct Cost {
+  double bits = 0;
+  void bit(std::uint16_t& p, unsigned b) {
+    const double p0 = p / 2048.0;
+    bits -= std::log2(b ? 1.0 - p0 : p0);
+    p = adapt(p, b != 0);
+  }
+};
+
+// The coefficient decisions of one segment (spec §6), models m (per bucket: ms[bucket(other[k])]).
+template <class Pick>
+void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, Cost& cost) {
+  std::uint64_t p1 = 0, p2 = 0, p3 = 0, p4 = 0;
+  for (std::size_t k = 1; k < c.size(); ++k) {
+    Models& m = models_for(k);
+    const std::uint64_t sum = p1 + (p2 + p3 + p4 + 1) / 2;
+    const unsigned band = coefficient_band(k), cls = magnitude_class(sum);
+    const std::uint64_t a = static_cast<std::uint64_t>(c[k] < 0 ? -c[k] : c[k]);
+    cost.bit(m.zero[band * kClasses + cls], a != 0);
+    if (a != 0) {
+      const unsigned g = std::min(band / 4, 3u) * kClasses + cls;
+      cost.bit(m.gt1[g], a > 1);
+      if (a > 1) {
+        cost.bit(m.gt2[g], a > 2);
+        if (a > 2) {
+          const std::uint64_t v = a - 2;
+          const unsigned len = static_cast<unsigned>(std::bit_width(v)), row = rest_row(sum);
+          for (unsigned i = 0; i + 1 < len; ++i) cost.bit(m.rest[row][i], 1);
+          if (len < kGammaLen) cost.bit(m.rest[row][len - 1], 0);
+          if (len >= 2) cost.bit(m.rest_msb[row][std::min(len, kMsbLengths - 1)], static_cast<unsigned>((v >> (len - 2)) & 1));
+        }
+      }
+    }
+    p4 = p3;
+    p3 = p2;
+    p2 = p1;
+    p1 = std::min<std::uint64_t>(a, 1u << 20);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: mocarc_xaxis_probe [--block] FILE...\n");
+    return 2;
+  }
+  const Scheme* dct = find_scheme("mocarc-dct");
+  if (!dct) return 1;
+  int first = 1;
+  if (std::string_view(argv[1]) == "--block") {
+    g_mode_block = true;
+    first = 2;
+  }
+  std::printf("| bound mm | v4 coefficient decisions, bits | with the bucket of the %s, bits | change |\n|---|---|---|---|\n",
+              g_mode_block ? "previous block" : "previous axis");
+  for (double bound_mm : {0.5, 1.0}) {
+    Cost base, split;
+    for (int f = first; f < argc; ++f) {
+      auto rec = read_recording(argv[f]);
+      if (!rec) {
+        std::fprintf(stderr, "%s\n", rec.error().message.c_str());
+        return 1;
+      }
+      const ChannelSet cs = channels_from_recording(*rec);
+      EncodeOptions o;
+      o.target = {TargetKind::max_abs_error, bound_mm / millimetres_per_unit(rec->units)};
+      auto enc = dct->encode(cs, o);
+      if (!enc) return 1;
+      const EncodedLayout& L = enc->layout;
+      std::vector<std::vector<std::int64_t>> prev_q(L.n_channels);  // the previous block's final coefficients
+      for (std::size_t b = 0; b < L.n_blocks; ++b) {
+        const std::size_t n = std::min(L.block_frames, L.n_frames - b * L.block_frames);
+        std::vector<SegmentSymbols> sym(L.n_channels);
+        std::vector<char> gap(L.n_channels, 0);
+        for (std::size_t c = 0; c < L.n_channels; ++c) {
+          bool all_gap = false;
+          if (!read_segment(enc->segments[c * L.n_blocks + b], n, sym[c], all_gap)) return 1;
+          gap[c] = all_gap;
+        }
+        // Final coefficients q of every channel (references resolved, spec §3.1).
+        std::vector<std::vector<std::int64_t>> q(L.n_channels);
+        std::vector<char> done(L.n_channels, 0);
+        auto resolve = [&](auto& self, std::size_t c) -> void {
+          if (done[c]) return;
+          std::span<const std::int64_t> ref;
+          if (!gap[c] && sym[c].reference != kNoReference) {
+            self(self, sym[c].reference);
+            ref = q[sym[c].reference];
+          }
+          if (!gap[c] && !segment_coefficients(sym[c], ref, q[c])) std::abort();
+          done[c] = 1;
+        };
+        for (std::size_t c = 0; c < L.n_channels; ++c) resolve(resolve, c);
+        for (std::size_t c = 0; c < L.n_channels; ++c) {
+          if (gap[c]) continue;
+          Models mb;
+          mb.reset();
+          std::array<Models, kBuckets> ms;
+          for (auto& m : ms) m.reset();
+          const std::vector<std::int64_t>* other = nullptr;
+          if (g_mode_block) {
+            if (b > 0 && !prev_q[c].empty()) other = &prev_q[c];
+          } else if (c % 3 != 0 && !gap[c - 1]) {
+            other = &q[c - 1];
+          }
+          cost_coefficients(sym[c].coefficients, [&](std::size_t) -> Models& { return mb; }, base);
+          cost_coefficients(sym[c].coefficients, [&](std::size_t k) -> Models& {
+            if (!other) return ms[kBuckets - 1];
+            return ms[bucket(k < other->size() ? (*other)[k] : 0)];
+          }, split);
+        }
+        prev_q = q;
+      }
+    }
+    std::printf("| %.1f | %.0f | %.0f | %+.2f %% |\n", bound_mm, base.bits, split.bits, 100.0 * (split.bits / base.bits - 1.0));
+  }
+  return 0;
+}
