@@ -18,7 +18,8 @@ inline constexpr std::uint32_t kTop = 1u << 24;                // spec §5.1: re
 
 // spec §5.2's adaptation, p += (2048 - p) >> 4 after a 0 and p -= p >> 4 after a 1, as one step towards a target:
 // p + ((t - p) >> 4) (arithmetic shift, i.e. floor) with t = 2048 after a 0 and t = 15 after a 1, since
-// floor((15 - p) / 16) = -floor(p / 16) for every integer p. No branch on the bit and a third of the instructions.
+// floor((15 - p) / 16) = -floor(p / 16) for every integer p. No branch on the bit, and fewer instructions than the
+// two masked terms it replaces (with the decoder's selects below: its decode 92.7 -> 78.9 M, bench/README.md).
 [[gnu::always_inline]] constexpr std::uint16_t adapt(std::uint16_t p, bool bit) {
   const std::int32_t target = bit ? (1 << kAdaptShift) - 1 : 1 << kProbBits;
   return static_cast<std::uint16_t>(p + ((target - static_cast<std::int32_t>(p)) >> kAdaptShift));
