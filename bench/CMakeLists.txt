@@ -11,7 +11,7 @@ target_link_libraries(mocarc_train_init PRIVATE mocarc::archive_fmt mocarc_deps 
 add_executable(mocarc_msym_probe mocarc_msym_probe.cpp)
 target_include_directories(mocarc_msym_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
 target_link_libraries(mocarc_msym_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)
-# mocarc_xaxis_probe: an experiment: v4's coefficient decisions with a context from the marker's previous axis (bench/README.md).
-add_executable(mocarc_xaxis_probe mocarc_xaxis_probe.cpp)
-target_include_directories(mocarc_xaxis_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
-target_link_libraries(mocarc_xaxis_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)
+# mocarc_context_probe: an experiment: v4's coefficient decisions with other contexts or another rest prefix (bench/README.md).
+add_executable(mocarc_context_probe mocarc_context_probe.cpp)
+target_include_directories(mocarc_context_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
+target_link_libraries(mocarc_context_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)

@@ -1,4 +1,4 @@
-// mocarc_xaxis_probe: an experiment, not a codec of mocarc. Measures what a context from the marker's previous axis
+// mocarc_context_probe: an experiment, not a codec of mocarc. Measures what a context from the marker's previous axis
 // would save the coefficient decisions of bitstream v4 (spec/CODEC-mocarc-dct.md §6.1): the real encoder's
 // segments are parsed back, and the adaptive cost (v4's models, trained initial table, reset per segment, the
 // update rule of §5.2) of the zero, gt1, gt2, rest prefix and rest_msb decisions is summed twice: with v4's
@@ -9,7 +9,13 @@
 // With --block, the bucket is of |q| of the same channel's previous block at the same index instead (the first
 // block keeps v4's).
 //
-// Usage: mocarc_xaxis_probe [--block] FILE...
+// With --rest-start, the contexts stay v4's and the binarisation of the rest prefix changes: instead of v4's unary
+// code of the length L of |q| - 2 from 1 up, a first decision tells whether L exceeds a start length S(row) (per
+// rest row, the rounded mean length of the row over the files), then a unary code away from S, up or down, each
+// position with its own adaptive model. Its initial probabilities are counted on the same files first (an upper
+// bound of what a trained table gives). Prints the decisions and bits of the rest prefix both ways.
+//
+// Usage: mocarc_context_probe [--block | --rest-start] FILE...
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -28,6 +34,7 @@ using namespace mocarc;
 using namespace mocarc::detail::dct;
 
 bool g_mode_block = false;        // --block: the context comes from the same channel's previous block instead
+bool g_mode_rest = false;         // --rest-start: v4's rest prefix against one that starts at a length per row
 constexpr unsigned kBuckets = 5;  // |q_prev_axis[k]| = 0, 1, 2-3, >= 4; 4: no previous axis (x)
 
 unsigned bucket(std::int64_t v) {
@@ -37,12 +44,65 @@ unsigned bucket(std::int64_t v) {
 
 struct Cost {
   double bits = 0;
+  std::uint64_t decisions = 0;
   void bit(std::uint16_t& p, unsigned b) {
     const double p0 = p / 2048.0;
     bits -= std::log2(b ? 1.0 - p0 : p0);
+    ++decisions;
     p = adapt(p, b != 0);
   }
 };
+
+// --rest-start: the rest prefix as a start length per row and a unary code away from it.
+constexpr unsigned kMaxLen = 64;
+struct RestStart {
+  std::array<double, kRestRows> len_sum{}, count{};     // pass 0: the mean length per row
+  std::array<unsigned, kRestRows> start{};
+  // models: [row][0] above S?; [row][1 + i] up: L > S + 1 + i?; [row][kMaxLen + i] down: L < S - i?
+  std::vector<std::array<std::uint64_t, 2>> counts = std::vector<std::array<std::uint64_t, 2>>(kRestRows * 2 * kMaxLen);
+  std::vector<std::uint16_t> init = std::vector<std::uint16_t>(kRestRows * 2 * kMaxLen, kProbInit);
+  int pass = 0;  // 0: lengths, 1: decision counts for the initial table, 2: costs
+  Cost cost, v4;
+  std::vector<std::uint16_t> m;  // this segment's models
+  void reset() { m = init; }
+  void decide(std::size_t i, unsigned b) {
+    if (pass == 1) ++counts[i][b];
+    if (pass == 2) cost.bit(m[i], b);
+  }
+  void code(unsigned row, unsigned L) {
+    if (pass == 0) {
+      len_sum[row] += L;
+      count[row] += 1;
+      return;
+    }
+    const unsigned S = start[row];
+    const std::size_t base = std::size_t{row} * 2 * kMaxLen;
+    decide(base, L > S);
+    if (L > S) {
+      for (unsigned i = S + 1;; ++i) {  // L > i?
+        decide(base + 1 + (i - S - 1), L > i);
+        if (L <= i) break;
+      }
+    } else {
+      for (unsigned i = S; i > 1; --i) {  // L < i?
+        decide(base + kMaxLen + (S - i), L < i);
+        if (L >= i) break;
+      }
+    }
+  }
+  void finish_pass() {
+    if (pass == 0)
+      for (unsigned r = 0; r < kRestRows; ++r) start[r] = count[r] > 0 ? std::max(1u, static_cast<unsigned>(std::lround(len_sum[r] / count[r]))) : 1u;
+    if (pass == 1)
+      for (std::size_t i = 0; i < counts.size(); ++i) {
+        const auto [n0, n1] = counts[i];
+        init[i] = n0 + n1 == 0 ? kProbInit
+                               : static_cast<std::uint16_t>(std::clamp(std::lround(2048.0 * static_cast<double>(n0 + 1) / static_cast<double>(n0 + n1 + 2)), 31L, 2017L));
+      }
+    ++pass;
+  }
+};
+RestStart g_rest;
 
 // The coefficient decisions of one segment (spec §6), models m (per bucket: ms[bucket(other[k])]).
 template <class Pick>
@@ -62,8 +122,15 @@ void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, Co
         if (a > 2) {
           const std::uint64_t v = a - 2;
           const unsigned len = static_cast<unsigned>(std::bit_width(v)), row = rest_row(sum);
+          if (g_mode_rest) g_rest.code(row, len);
+          const double bits0 = cost.bits;
+          const std::uint64_t decisions0 = cost.decisions;
           for (unsigned i = 0; i + 1 < len; ++i) cost.bit(m.rest[row][i], 1);
           if (len < kGammaLen) cost.bit(m.rest[row][len - 1], 0);
+          if (g_mode_rest && g_rest.pass == 2) {  // v4's rest prefix, for the comparison
+            g_rest.v4.bits += cost.bits - bits0;
+            g_rest.v4.decisions += cost.decisions - decisions0;
+          }
           if (len >= 2) cost.bit(m.rest_msb[row][std::min(len, kMsbLengths - 1)], static_cast<unsigned>((v >> (len - 2)) & 1));
         }
       }
@@ -79,7 +146,7 @@ void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, Co
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: mocarc_xaxis_probe [--block] FILE...\n");
+    std::fprintf(stderr, "usage: mocarc_context_probe [--block] FILE...\n");
     return 2;
   }
   const Scheme* dct = find_scheme("mocarc-dct");
@@ -88,11 +155,20 @@ int main(int argc, char** argv) {
   if (std::string_view(argv[1]) == "--block") {
     g_mode_block = true;
     first = 2;
+  } else if (std::string_view(argv[1]) == "--rest-start") {
+    g_mode_rest = true;
+    first = 2;
   }
-  std::printf("| bound mm | v4 coefficient decisions, bits | with the bucket of the %s, bits | change |\n|---|---|---|---|\n",
-              g_mode_block ? "previous block" : "previous axis");
+  if (g_mode_rest)
+    std::printf("| bound mm | v4 rest prefix decisions | bits | from the start length: decisions | bits | change of the bits |\n"
+                "|---|---|---|---|---|---|\n");
+  else
+    std::printf("| bound mm | v4 coefficient decisions, bits | with the bucket of the %s, bits | change |\n|---|---|---|---|\n",
+                g_mode_block ? "previous block" : "previous axis");
   for (double bound_mm : {0.5, 1.0}) {
     Cost base, split;
+    g_rest = RestStart{};
+    for (int pass = 0; pass < (g_mode_rest ? 3 : 1); ++pass) {
     for (int f = first; f < argc; ++f) {
       auto rec = read_recording(argv[f]);
       if (!rec) {
@@ -141,7 +217,9 @@ int main(int argc, char** argv) {
           } else if (c % 3 != 0 && !gap[c - 1]) {
             other = &q[c - 1];
           }
+          g_rest.reset();
           cost_coefficients(sym[c].coefficients, [&](std::size_t) -> Models& { return mb; }, base);
+          if (g_mode_rest) continue;
           cost_coefficients(sym[c].coefficients, [&](std::size_t k) -> Models& {
             if (!other) return ms[kBuckets - 1];
             return ms[bucket(k < other->size() ? (*other)[k] : 0)];
@@ -149,6 +227,15 @@ int main(int argc, char** argv) {
         }
         prev_q = q;
       }
+    }
+    if (g_mode_rest) g_rest.finish_pass();
+    }
+    if (g_mode_rest) {
+      const Cost &v4 = g_rest.v4, &alt = g_rest.cost;
+      std::printf("| %.1f | %llu | %.0f | %llu | %.0f | %+.2f %% of the coefficient bits |\n", bound_mm,
+                  static_cast<unsigned long long>(v4.decisions), v4.bits, static_cast<unsigned long long>(alt.decisions), alt.bits,
+                  100.0 * (alt.bits - v4.bits) / (base.bits / 3.0));
+      continue;
     }
     std::printf("| %.1f | %.0f | %.0f | %+.2f %% |\n", bound_mm, base.bits, split.bits, 100.0 * (split.bits / base.bits - 1.0));
   }
