@@ -131,6 +131,7 @@ Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& s
 // scheme.decode(layout, fetch, req, out) split over `threads` threads: the request is cut into parts of one
 // axis (channel % 3, the channels a mocarc-dct reference can come from) and one block each, decoded
 // independently into disjoint parts of `out`. `fetch` must then be safe to call from several threads at once.
+// With one thread it is that one call.
 // The values are those of one scheme.decode call (each part is decoded by the same code); on failure, the
 // error of the first failed part (in request order) is returned.
 Status decode_parallel(const Scheme& scheme, const EncodedLayout& layout, const SegmentFetcher& fetch,
