@@ -218,7 +218,10 @@ int main(int argc, char** argv) {
             other = &q[c - 1];
           }
           g_rest.reset();
-          cost_coefficients(sym[c].coefficients, [&](std::size_t) -> Models& { return mb; }, base);
+          // --rest-start runs three passes over the files; v4's cost counts in the last one only.
+          Cost scratch;
+          Cost& v4_cost = g_mode_rest && pass < 2 ? scratch : base;
+          cost_coefficients(sym[c].coefficients, [&](std::size_t) -> Models& { return mb; }, v4_cost);
           if (g_mode_rest) continue;
           cost_coefficients(sym[c].coefficients, [&](std::size_t k) -> Models& {
             if (!other) return ms[kBuckets - 1];
@@ -234,7 +237,7 @@ int main(int argc, char** argv) {
       const Cost &v4 = g_rest.v4, &alt = g_rest.cost;
       std::printf("| %.1f | %llu | %.0f | %llu | %.0f | %+.2f %% of the coefficient bits |\n", bound_mm,
                   static_cast<unsigned long long>(v4.decisions), v4.bits, static_cast<unsigned long long>(alt.decisions), alt.bits,
-                  100.0 * (alt.bits - v4.bits) / (base.bits / 3.0));
+                  100.0 * (alt.bits - v4.bits) / base.bits);
       continue;
     }
     std::printf("| %.1f | %.0f | %.0f | %+.2f %% |\n", bound_mm, base.bits, split.bits, 100.0 * (split.bits / base.bits - 1.0));
