@@ -345,6 +345,17 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
   if (s.reference == kNoReference) return {};
   // spec §3.1: q[k] = pred[k] + d[k] for k < max(K, K_ref); d[k] = 0 for k >= K, pred[k] = 0 for k >= K_ref.
   if (q.size() < ref_q.size()) q.resize(ref_q.size(), 0);
+  // The usual case in 64 bits: with -2^54 <= ref_q[k] < 2^54 and -2^60 <= d[k] < 2^60, |w * ref_q[k]| < 2^62,
+  // |pred[k]| < 2^58 and |q[k]| < 2^62, so neither the 128-bit product nor the range check per coefficient is
+  // needed. (x + 2^j) >> (j + 1), unsigned, is 0 exactly for -2^j <= x < 2^j: an OR over the coefficients, no branch.
+  std::uint64_t out_of_range = 0;
+  for (std::int64_t r : ref_q) out_of_range |= (static_cast<std::uint64_t>(r) + (std::uint64_t{1} << 54)) >> 55;
+  for (std::int64_t d : q) out_of_range |= (static_cast<std::uint64_t>(d) + (std::uint64_t{1} << 60)) >> 61;
+  if (out_of_range == 0) {
+    const auto w = static_cast<std::int64_t>(s.weight);
+    for (std::size_t k = 0; k < ref_q.size(); ++k) q[k] += (ref_q[k] * w + (1 << (kWeightShift - 1))) >> kWeightShift;
+    return {};
+  }
   for (std::size_t k = 0; k < ref_q.size(); ++k) {
     const Int128 v = q[k] + predict_coefficient(ref_q[k], s.weight);
     if (v >= kMaxCoefficient || v <= -kMaxCoefficient)
