@@ -15,7 +15,15 @@
 // position with its own adaptive model. Its initial probabilities are counted on the same files first (an upper
 // bound of what a trained table gives). Prints the decisions and bits of the rest prefix both ways.
 //
-// Usage: mocarc_context_probe [--block | --rest-start] FILE...
+// With --pred-cutoff, each predicted segment is costed again (coefficient decisions plus their direct bits) with the
+// prediction of §3.1 applied only below a cutoff kp and a weight w_high (0 or 8) above it, for a grid of kp; its
+// final coefficients are the same, so the reconstruction and corrections are too. The best choice per segment is
+// charged 3 bits of signalling. Prints the bits both ways and how often each choice wins.
+//
+// With --rate, the coefficient decisions are costed with 15-bit probabilities and an adaptation shift that grows with
+// the uses of a model (schedules s0 until n1 uses, s1 until n2, then s2), against v4's fixed shift 4.
+//
+// Usage: mocarc_context_probe [--block | --rest-start | --pred-cutoff | --rate] FILE...
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -35,6 +43,7 @@ using namespace mocarc::detail::dct;
 
 bool g_mode_block = false;        // --block: the context comes from the same channel's previous block instead
 bool g_mode_rest = false;         // --rest-start: v4's rest prefix against one that starts at a length per row
+bool g_mode_pcut = false;         // --pred-cutoff: a predicted segment's prediction stops at a band edge
 constexpr unsigned kBuckets = 5;  // |q_prev_axis[k]| = 0, 1, 2-3, >= 4; 4: no previous axis (x)
 
 unsigned bucket(std::int64_t v) {
@@ -44,6 +53,7 @@ unsigned bucket(std::int64_t v) {
 
 struct Cost {
   double bits = 0;
+  double raw = 0;  // direct bits: signs and the rest suffix below its first bit
   std::uint64_t decisions = 0;
   void bit(std::uint16_t& p, unsigned b) {
     const double p0 = p / 2048.0;
@@ -104,9 +114,52 @@ struct RestStart {
 };
 RestStart g_rest;
 
+// --pred-cutoff: (kp, w_high): the weight of §3.1 for k < kp, w_high above
+constexpr std::array<std::pair<std::size_t, unsigned>, 14> kCuts{{{16, 0}, {32, 0}, {64, 0}, {128, 0}, {256, 0}, {512, 0}, {1024, 0},
+                                                                  {16, 8}, {32, 8}, {64, 8}, {128, 8}, {256, 8}, {512, 8}, {1024, 8}}};
+
+// --rate: the same decisions with 15-bit probabilities and an adaptation shift that grows with a model's uses.
+struct RateSchedule {
+  unsigned s0, n1, s1, n2, s2;
+};
+RateSchedule g_sched{4, 1u << 30, 4, 1u << 30, 4};
+constexpr std::array<RateSchedule, 10> kScheds{{{4, 1u << 30, 4, 1u << 30, 4},
+                                                {4, 16, 5, 1u << 30, 5},
+                                                {4, 32, 5, 1u << 30, 5},
+                                                {4, 16, 5, 48, 6},
+                                                {4, 32, 5, 96, 6},
+                                                {3, 4, 4, 32, 5},
+                                                {3, 8, 4, 48, 5},
+                                                {4, 24, 5, 80, 6},
+                                                {5, 1u << 30, 5, 1u << 30, 5},
+                                                {3, 2, 4, 24, 5}}};
+bool g_mode_rate = false;
+struct CostVar {
+  double bits = 0, raw = 0;
+  std::uint64_t decisions = 0;
+  const std::uint16_t* base = nullptr;
+  std::vector<std::uint32_t> p15 = std::vector<std::uint32_t>(sizeof(Models) / 2);
+  std::vector<std::uint32_t> n = std::vector<std::uint32_t>(sizeof(Models) / 2);
+  void reset(const Models& m) {
+    base = reinterpret_cast<const std::uint16_t*>(&m);
+    for (std::size_t i = 0; i < p15.size(); ++i) p15[i] = std::uint32_t{base[i]} << 4, n[i] = 0;
+  }
+  void bit(std::uint16_t& p, unsigned b) {
+    const std::size_t i = static_cast<std::size_t>(&p - base);
+    const double p0 = p15[i] / 32768.0;
+    bits -= std::log2(b ? 1.0 - p0 : p0);
+    ++decisions;
+    const unsigned sh = n[i] < g_sched.n1 ? g_sched.s0 : n[i] < g_sched.n2 ? g_sched.s1 : g_sched.s2;
+    std::int32_t q = static_cast<std::int32_t>(p15[i]);
+    q += ((b ? 0 : 32768) - q) >> sh;
+    p15[i] = static_cast<std::uint32_t>(std::clamp(q, 16, 32752));
+    ++n[i];
+  }
+};
+
 // The coefficient decisions of one segment (spec §6), models m (per bucket: ms[bucket(other[k])]).
-template <class Pick>
-void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, Cost& cost) {
+template <class Pick, class C = Cost>
+void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, C& cost) {
   std::uint64_t p1 = 0, p2 = 0, p3 = 0, p4 = 0;
   for (std::size_t k = 1; k < c.size(); ++k) {
     Models& m = models_for(k);
@@ -115,6 +168,7 @@ void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, Co
     const std::uint64_t a = static_cast<std::uint64_t>(c[k] < 0 ? -c[k] : c[k]);
     cost.bit(m.zero[band * kClasses + cls], a != 0);
     if (a != 0) {
+      cost.raw += 1;
       const unsigned g = std::min(band / 4, 3u) * kClasses + cls;
       cost.bit(m.gt1[g], a > 1);
       if (a > 1) {
@@ -131,6 +185,7 @@ void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, Co
             g_rest.v4.bits += cost.bits - bits0;
             g_rest.v4.decisions += cost.decisions - decisions0;
           }
+          if (len >= 2) cost.raw += len - 2;
           if (len >= 2) cost.bit(m.rest_msb[row][std::min(len, kMsbLengths - 1)], static_cast<unsigned>((v >> (len - 2)) & 1));
         }
       }
@@ -146,7 +201,7 @@ void cost_coefficients(const std::vector<std::int64_t>& c, Pick&& models_for, Co
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: mocarc_context_probe [--block] FILE...\n");
+    std::fprintf(stderr, "usage: mocarc_context_probe [--block | --rest-start | --pred-cutoff | --rate] FILE...\n");
     return 2;
   }
   const Scheme* dct = find_scheme("mocarc-dct");
@@ -154,6 +209,12 @@ int main(int argc, char** argv) {
   int first = 1;
   if (std::string_view(argv[1]) == "--block") {
     g_mode_block = true;
+    first = 2;
+  } else if (std::string_view(argv[1]) == "--rate") {
+    g_mode_rate = true;
+    first = 2;
+  } else if (std::string_view(argv[1]) == "--pred-cutoff") {
+    g_mode_pcut = true;
     first = 2;
   } else if (std::string_view(argv[1]) == "--rest-start") {
     g_mode_rest = true;
@@ -167,6 +228,9 @@ int main(int argc, char** argv) {
                 g_mode_block ? "previous block" : "previous axis");
   for (double bound_mm : {0.5, 1.0}) {
     Cost base, split;
+    double base_raw = 0, pc_v4 = 0, pc_best = 0, pc_direct = 0;
+    std::vector<CostVar> rate_cost(kScheds.size());
+    std::array<std::uint64_t, kCuts.size() + 1> pc_choice{};
     g_rest = RestStart{};
     for (int pass = 0; pass < (g_mode_rest ? 3 : 1); ++pass) {
     for (int f = first; f < argc; ++f) {
@@ -221,8 +285,52 @@ int main(int argc, char** argv) {
           // --rest-start runs three passes over the files; v4's cost counts in the last one only.
           Cost scratch;
           Cost& v4_cost = g_mode_rest && pass < 2 ? scratch : base;
+          const double bits_before = v4_cost.bits, raw_before = base_raw;
           cost_coefficients(sym[c].coefficients, [&](std::size_t) -> Models& { return mb; }, v4_cost);
           if (g_mode_rest) continue;
+          if (g_mode_rate) {
+            for (std::size_t si = 0; si < kScheds.size(); ++si) {
+              g_sched = kScheds[si];
+              Models m;
+              m.reset();
+              rate_cost[si].reset(m);
+              cost_coefficients(sym[c].coefficients, [&](std::size_t) -> Models& { return m; }, rate_cost[si]);
+            }
+            continue;
+          }
+          if (g_mode_pcut) {
+            base_raw += base.raw;
+            base.raw = 0;
+            if (sym[c].reference == kNoReference) {
+              pc_direct += v4_cost.bits - bits_before + base_raw - raw_before;
+              continue;
+            }
+            const double v4_seg = base.bits - bits_before + base_raw - raw_before;
+            pc_v4 += v4_seg;
+            const auto& qr = q[sym[c].reference];
+            const auto& qc = q[c];
+            double best = v4_seg;
+            std::size_t best_i = 0;
+            for (std::size_t i = 0; i < kCuts.size(); ++i) {
+              const auto [kp, wh] = kCuts[i];
+              std::vector<std::int64_t> d(std::max(qc.size(), qr.size()), 0);
+              for (std::size_t k = 0; k < d.size(); ++k) {
+                const std::int64_t qk = k < qc.size() ? qc[k] : 0, rk = k < qr.size() ? qr[k] : 0;
+                const unsigned w = k < kp ? sym[c].weight : wh;
+                d[k] = qk - static_cast<std::int64_t>(predict_coefficient(rk, w));
+              }
+              while (!d.empty() && d.back() == 0) d.pop_back();
+              Models m;
+              m.reset();
+              Cost alt;
+              cost_coefficients(d, [&](std::size_t) -> Models& { return m; }, alt);
+              const double total = alt.bits + alt.raw + 2.0 * std::log2(double(d.size() + 1)) - 2.0 * std::log2(double(sym[c].coefficients.size() + 1));
+              if (total < best) { best = total; best_i = i + 1; }
+            }
+            ++pc_choice[best_i];
+            pc_best += best + 3.0;  // a choice of the grid signalled in about 3 bits
+            continue;
+          }
           cost_coefficients(sym[c].coefficients, [&](std::size_t k) -> Models& {
             if (!other) return ms[kBuckets - 1];
             return ms[bucket(k < other->size() ? (*other)[k] : 0)];
@@ -232,6 +340,20 @@ int main(int argc, char** argv) {
       }
     }
     if (g_mode_rest) g_rest.finish_pass();
+    }
+    if (g_mode_rate) {
+      for (std::size_t si = 0; si < kScheds.size(); ++si)
+        std::printf("%.1f mm: shift %u, from %u uses %u, from %u uses %u: %.0f bits (v4 %.0f): %+.2f %%\n", bound_mm, kScheds[si].s0, kScheds[si].n1,
+                    kScheds[si].s1, kScheds[si].n2, kScheds[si].s2, rate_cost[si].bits, base.bits, 100.0 * (rate_cost[si].bits / base.bits - 1));
+      continue;
+    }
+    if (g_mode_pcut) {
+      std::printf("%.1f mm: direct segments %.0f bits; predicted segments v4 %.0f bits, best cutoff %.0f bits (%+.2f %%); all coefficient bits %+.2f %%\n", bound_mm,
+                  pc_direct, pc_v4, pc_best, 100.0 * (pc_best / pc_v4 - 1), 100.0 * (pc_best - pc_v4) / (pc_v4 + pc_direct));
+      std::printf("choices: v4 %llu", static_cast<unsigned long long>(pc_choice[0]));
+      for (std::size_t i = 0; i < kCuts.size(); ++i) std::printf(", k<%zu w=%u: %llu", kCuts[i].first, kCuts[i].second, static_cast<unsigned long long>(pc_choice[i + 1]));
+      std::printf("\n");
+      continue;
     }
     if (g_mode_rest) {
       const Cost &v4 = g_rest.v4, &alt = g_rest.cost;
