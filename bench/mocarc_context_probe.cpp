@@ -223,7 +223,7 @@ int main(int argc, char** argv) {
   if (g_mode_rest)
     std::printf("| bound mm | v4 rest prefix decisions | bits | from the start length: decisions | bits | change of the bits |\n"
                 "|---|---|---|---|---|---|\n");
-  else
+  else if (!g_mode_pcut && !g_mode_rate)
     std::printf("| bound mm | v4 coefficient decisions, bits | with the bucket of the %s, bits | change |\n|---|---|---|---|\n",
                 g_mode_block ? "previous block" : "previous axis");
   for (double bound_mm : {0.5, 1.0}) {
