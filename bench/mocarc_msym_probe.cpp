@@ -1,5 +1,6 @@
 // mocarc_msym_probe: an experiment, not a codec of mocarc. Measures what a multi-symbol adaptive range coder
-// would give mocarc-dct's segments instead of the binary coder of bitstream v4 (spec/CODEC-mocarc-dct.md §5):
+// would give mocarc-dct's segments instead of its binary coder (spec/CODEC-mocarc-dct.md §5; "v4" below is the
+// bitstream mocarc writes, v5 since 2026-12-15, whose symbols are v4's):
 // the same symbols (the real encoder's coefficients and corrections, parsed back from its segments), the same
 // context choices where they apply, coded as 16-ary symbols with adaptive cumulative frequencies and raw bits in
 // a separate bit stream. Prints per bound: bytes of v4 and of the probe's coding, and the time of the entropy

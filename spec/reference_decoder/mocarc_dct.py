@@ -12,13 +12,14 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 4  # spec §2: the codec parameter "version" mocarc writes
-VERSIONS = (3, 4)  # the versions this decoder reads (spec §9: version 3's archives stay readable)
+VERSION = 5  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4, 5)  # the versions this decoder reads (spec §9: versions 3 and 4's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
 ADAPT_SHIFT = 4
-TOP = 1 << 24
+TOP = 1 << 24          # spec §9: versions 3 and 4
+TOP64 = 1 << 32        # spec §5.1
 # spec §3
 ALL_GAP = 0xFF
 STEP_CODE_BIAS = 128
@@ -32,7 +33,7 @@ GAMMA_LEN = 64
 MAX_MAGNITUDE = 1 << 62
 # spec §3.1
 WEIGHT_SHIFT = 4
-MAX_REFERENCE_BYTES = 5
+MAX_LEB128_BYTES = 5  # spec §3.1, §3.2: a LEB128 field has at most 5 bytes
 MAX_REFERENCE_DEPTH = 8
 
 # spec Appendix A: initial P(bit = 0) * 2048 of every model, in the order of the model table of spec §5.2.
@@ -307,8 +308,95 @@ OFFSET = _layout(4)
 OFFSET_V3 = _layout(3)
 
 
-class RangeDecoder:
-    """spec §5.1: LZMA's range decoder without the leading zero byte."""
+class RawBits:
+    """spec §5.3: the raw stream, read from the most significant bit of its first byte."""
+
+    def __init__(self, data):
+        self.data, self.bit_pos, self.overrun = data, 0, False
+
+    def direct(self, n):
+        v = 0
+        for _ in range(n):
+            byte = self.bit_pos >> 3
+            if byte < len(self.data):
+                b = (self.data[byte] >> (7 - (self.bit_pos & 7))) & 1
+            else:
+                b, self.overrun = 0, True
+            self.bit_pos += 1
+            v = (v << 1) | b
+        return v
+
+    def consumed_exactly(self):
+        """Every byte read; the bits after the last one read (the padding) are zero."""
+        if self.overrun or (self.bit_pos + 7) // 8 != len(self.data):
+            return False
+        pad = len(self.data) * 8 - self.bit_pos
+        return pad == 0 or self.data[-1] & ((1 << pad) - 1) == 0
+
+
+class _AdaptiveBits:
+    """spec §5.1: the adaptive bit, the same in every version; the subclass renormalises."""
+
+    def bit(self, probs, i):
+        p = probs[i]
+        bound = (self.range >> PROB_BITS) * p
+        if self.code < bound:
+            self.range = bound
+            probs[i] = p + (((1 << PROB_BITS) - p) >> ADAPT_SHIFT)
+            b = 0
+        else:
+            self.code -= bound
+            self.range -= bound
+            probs[i] = p - (p >> ADAPT_SHIFT)
+            b = 1
+        self._normalize()
+        return b
+
+
+class RangeDecoder64(_AdaptiveBits):
+    """spec §5.1: a 64-bit range, renormalised by 32-bit big-endian words, zeros past the end; direct bits from
+    the raw stream (spec §5.3)."""
+
+    def __init__(self, data, raw):
+        self.data, self.raw, self.pos, self.range, self.code = data, raw, 0, (1 << 64) - 1, 0
+        self.code = (self._word() << 32) | self._word()
+
+    @property
+    def overrun(self):
+        return self.raw.overrun
+
+    def _word(self):
+        w = 0
+        for _ in range(4):
+            w = (w << 8) | (self.data[self.pos] if self.pos < len(self.data) else 0)
+            self.pos += 1
+        return w
+
+    def _normalize(self):
+        if self.range < TOP64:
+            self.range <<= 32
+            self.code = (self.code << 32) | self._word()
+
+    def direct(self, n):
+        return self.raw.direct(n)
+
+    def finished_cleanly(self):
+        """spec §4 step 7 and §5.1's canonical end."""
+        if not self.raw.consumed_exactly() or self.code >= self.range:
+            return False
+        if len(self.data) > 0 and self.data[-1] == 0:
+            return False
+        w = 0
+        for i in range(self.pos - 8, self.pos):
+            w = (w << 8) | (self.data[i] if i < len(self.data) else 0)
+        if w == 0:
+            return True
+        half = w & -w  # 2^t, t = the trailing zero bits of w
+        return self.code < half and self.range - self.code <= half
+
+
+class RangeDecoder(_AdaptiveBits):
+    """spec §9 (versions 3 and 4): LZMA's range decoder without the leading zero byte."""
 
     def __init__(self, data):
         self.data, self.pos, self.range, self.code, self.overrun = data, 0, 0xFFFFFFFF, 0, False
@@ -326,21 +414,6 @@ class RangeDecoder:
         while self.range < TOP:
             self.range = (self.range << 8) & 0xFFFFFFFF
             self.code = ((self.code << 8) | self._byte()) & 0xFFFFFFFF
-
-    def bit(self, probs, i):
-        p = probs[i]
-        bound = (self.range >> PROB_BITS) * p
-        if self.code < bound:
-            self.range = bound
-            probs[i] = p + (((1 << PROB_BITS) - p) >> ADAPT_SHIFT)
-            b = 0
-        else:
-            self.code -= bound
-            self.range -= bound
-            probs[i] = p - (p >> ADAPT_SHIFT)
-            b = 1
-        self._normalize()
-        return b
 
     def direct(self, n):
         v = 0
@@ -437,6 +510,22 @@ def transform_length(n):
         m += 1
 
 
+def _leb128(data, pos, what):
+    """spec §3.1: an unsigned LEB128 integer at data[pos], at most MAX_LEB128_BYTES bytes and minimal.
+    Returns (value, the position after it)."""
+    u = 0
+    for i in range(MAX_LEB128_BYTES + 1):
+        if i == MAX_LEB128_BYTES or pos >= len(data):
+            raise ValueError(what + " is damaged")
+        byte = data[pos]
+        pos += 1
+        u |= (byte & 0x7F) << (7 * i)
+        if byte & 0x80 == 0:
+            if i > 0 and byte == 0:
+                raise ValueError(what + " is not minimal")
+            return u, pos
+
+
 def parse_segment(data, n, version=VERSION):
     """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block."""
     data = bytes(data)
@@ -446,34 +535,30 @@ def parse_segment(data, n, version=VERSION):
         if len(data) != 1:
             raise ValueError("all-gap segment has trailing bytes")
         return None
-    if len(data) < 7:
+    if len(data) < (4 if version >= 5 else 7):
         raise ValueError("segment is shorter than its header")
     seg = {"bound_shift": data[0], "step_code": data[1], "reference": None, "weight": 1 << WEIGHT_SHIFT}
-    pos, u = 2, 0                                                         # spec §3.1: LEB128 reference field
-    for i in range(MAX_REFERENCE_BYTES + 1):
-        if i == MAX_REFERENCE_BYTES or pos >= len(data):
-            raise ValueError("reference field is damaged")
-        byte = data[pos]
-        pos += 1
-        u |= (byte & 0x7F) << (7 * i)
-        if byte & 0x80 == 0:
-            if i > 0 and byte == 0:
-                raise ValueError("reference field is not minimal")
-            break
+    u, pos = _leb128(data, 2, "reference field")                          # spec §3.1
     if u != 0:
         if pos >= len(data) or data[pos] == 0:
             raise ValueError("prediction weight is 0 or missing")
         seg["reference"], seg["weight"] = u - 1, data[pos]
         pos += 1
-    if len(data) < pos + 4:
-        raise ValueError("segment is shorter than its header")
     if version not in VERSIONS:
         raise ValueError("bitstream version %r is not read by this decoder" % (version,))
+    if version >= 5:                                                      # spec §3.2
+        range_len, pos = _leb128(data, pos, "length of the range-coded part")
+        if range_len > len(data) - pos:
+            raise ValueError("segment is shorter than its range-coded part")
+        rc = RangeDecoder64(data[pos:pos + range_len], RawBits(data[pos + range_len:]))
+    else:
+        if len(data) < pos + 4:
+            raise ValueError("segment is shorter than its header")
+        rc = RangeDecoder(data[pos:])
     v4 = version >= 4
     off = OFFSET if v4 else OFFSET_V3
     classes = CLASSES if v4 else CLASSES_V3
     probs = list(INIT_PROBS if v4 else INIT_PROBS_V3)
-    rc = RangeDecoder(data[pos:])
     N = transform_length(n)
     K = _gamma(rc, probs, off["count"]) - 1                            # spec §4
     if K > N:
@@ -528,7 +613,7 @@ def parse_segment(data, n, version=VERSION):
         corrections.append((frame, -v if neg else v))
         nxt = frame + 1
     if not rc.finished_cleanly():
-        raise ValueError("segment is damaged (range coder did not end cleanly)")
+        raise ValueError("segment is damaged (the coder did not end cleanly)")
     seg["d"], seg["corrections"] = q, corrections
     return seg
 

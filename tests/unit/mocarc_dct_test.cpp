@@ -208,13 +208,28 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
       ASSERT_FALSE(d.ok()) << "truncated to " << len;
       EXPECT_EQ(d.error().kind, ErrorKind::verification);
     }
-    // Bit flips never crash; almost all are detected (the coder must end with code == 0, spec §5.1).
+    // Bit flips never crash. Those before the raw stream (header, reference, the range-coded part) are almost all
+    // detected (spec §5.1: the coder must end on the canonical value); the raw bits carry no redundancy (spec §3.2):
+    // a flip there changes a sign or a low magnitude bit, and only the container's checksums see it.
+    std::size_t raw_at = good.size();
+    if (good.size() > 1) {
+      std::size_t p = 2;
+      while (good[p] & 0x80) ++p;  // the reference field
+      if (good[p++] != 0) ++p;     // the weight
+      std::uint64_t range_len = 0;
+      for (unsigned i = 0;; ++i) {
+        range_len |= std::uint64_t{good[p] & 0x7Fu} << (7 * i);
+        if ((good[p++] & 0x80) == 0) break;
+      }
+      raw_at = p + range_len;
+    }
     for (int t = 0; t < 300; ++t) {
       EncodedSet bad = *enc;
       std::uniform_int_distribution<std::size_t> pos(0, good.size() * 8 - 1);
       const std::size_t p = pos(rng);
       bad.segments[s][p / 8] ^= static_cast<std::uint8_t>(1u << (p % 8));
       auto d = decode_all(dct_scheme(), bad);
+      if (p / 8 >= raw_at) continue;
       ++trials;
       if (!d.ok()) ++detected;
     }

@@ -15,7 +15,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 4;       // spec §2: params "version" (v1-v3 are not decoded: never released)
+inline constexpr std::int64_t kFormatVersion = 5;       // spec §2: params "version" (3 and 4 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -37,7 +37,7 @@ inline constexpr std::size_t kMaxBlockFrames = 1u << 20; // spec §2: a decoder 
 inline constexpr std::size_t kNoReference = static_cast<std::size_t>(-1);
 inline constexpr unsigned kWeightShift = 4;              // spec §3.1: w / 16
 inline constexpr unsigned kWeightOne = 1u << kWeightShift;
-inline constexpr unsigned kMaxReferenceBytes = 5;        // spec §3.1: LEB128 of channel + 1 < 2^35
+inline constexpr unsigned kMaxLeb128Bytes = 5;           // spec §3.1, §3.2: a LEB128 field (< 2^35) has at most 5 bytes
 inline constexpr std::size_t kMaxReferenceDepth = 8;     // spec §3.1: longest chain of references a decoder follows
 inline constexpr std::int64_t kMaxCoefficient = std::int64_t{1} << 62;  // spec §4: |q| < 2^62
 

@@ -1,12 +1,17 @@
-// mocarc_dct_rc.hpp (private): the binary adaptive range coder of mocarc-dct (spec/CODEC-mocarc-dct.md §5).
-// It is the LZMA range coder (11-bit probabilities, 32-bit range, carry propagation through a cached byte)
-// with two documented changes: the leading zero byte LZMA always emits is not written (§5.1), and the
-// adaptation shift is kAdaptShift. Written by hand because no Debian library exposes a bit-level adaptive
-// coder with a specifiable bitstream (liblzma's range coder is internal to its LZMA2 format).
+// mocarc_dct_rc.hpp (private): the binary adaptive range coders of mocarc-dct (spec/CODEC-mocarc-dct.md §5).
+// Version 5 (RangeEncoder, RangeDecoder): a range of 64 bits renormalised 32 bits at a time, so that a
+// renormalisation, and its mispredicted branch, comes four times less often than with bytes; the direct
+// (equiprobable) bits go to a raw bit stream of their own (RawBitWriter, RawBitReader), off the coder's dependency
+// chain. Versions 3 and 4 (RangeDecoderV4, decode only): LZMA's coder (11-bit probabilities, 32-bit range, byte
+// renormalisation, carries through a cached byte) without its always-zero first byte. Both adapt by kAdaptShift.
+// Written by hand because no Debian library exposes a bit-level adaptive coder with a specifiable bitstream
+// (liblzma's range coder is internal to its LZMA2 format).
 #pragma once
 
+#include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 namespace mocarc::detail::dct {
@@ -34,9 +39,9 @@ constexpr bool adapt_is_the_spec_rule() {
 }
 static_assert(adapt_is_the_spec_rule(), "adapt() must be spec §5.2's update for every probability");
 
-// The encoder's low register and its bytes (spec §5.1): LZMA's carry propagation through a cached byte and a
-// count of pending 0xFF bytes; the first byte, always 0, is not written. RangeEncoder's, and the multi-symbol
-// coder's of bench/mocarc_msym_probe.cpp.
+// Version 4's low register and its bytes (spec §9): LZMA's carry propagation through a cached byte and a count of
+// pending 0xFF bytes; the first byte, always 0, is not written. The multi-symbol coder's of
+// bench/mocarc_msym_probe.cpp (mocarc writes version 5, RangeEncoder below).
 class CarryLow {
  public:
   explicit CarryLow(std::vector<std::uint8_t>& out) : out_(out) {}
@@ -79,56 +84,267 @@ class CarryLow {
   bool first_ = true;
 };
 
-class RangeEncoder {
- public:
-  explicit RangeEncoder(std::vector<std::uint8_t>& out) : low_(out) {}
+// spec §5.1: one adaptive bit of a range decoder with registers of type U (v5: 64 bits, v3 and v4: 32), before its
+// renormalisation. Selects code and range by the bit (cmov), without a branch.
+template <class U>
+[[gnu::always_inline]] inline bool decide(U& code, U& range, std::uint16_t& p) {
+  const U bound = (range >> kProbBits) * p;
+  const bool bit = code >= bound;
+  code = bit ? code - bound : code;
+  range = bit ? range - bound : bound;
+  p = adapt(p, bit);
+  return bit;
+}
 
-  [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
-    const std::uint32_t bound = (range_ >> kProbBits) * p;
-    const std::uint32_t mask = bit ? ~0u : 0u;
-    low_.add(bound & mask);
-    range_ = ((range_ - bound) & mask) | (bound & ~mask);
-    p = adapt(p, bit != 0);
-    if (range_ < kTop) {  // at most once (see RangeDecoder::normalize)
-      range_ <<= 8;
-      low_.shift();
+// spec §5.3 (v5): direct bits, most significant first, packed into bytes from their most significant bit; the
+// last byte is padded with zero bits.
+class RawBitWriter {
+ public:
+  explicit RawBitWriter(std::vector<std::uint8_t>& bytes) : bytes_(bytes) {}
+  [[gnu::always_inline]] void put(std::uint64_t value, unsigned n_bits) {
+    if (n_bits > 56) [[unlikely]] {
+      put_short(value >> 32, n_bits - 32);
+      n_bits = 32;
     }
+    put_short(value, n_bits);
   }
-  // Equiprobable bits, most significant first (spec §5.1).
-  void encode_direct(std::uint64_t value, unsigned n_bits) {
-    while (n_bits > 0) {
-      --n_bits;
-      range_ >>= 1;
-      // Without a branch on the bit: signs and low magnitude bits are coin flips, a branch on them mispredicts
-      // half the time.
-      low_.add(range_ & (0u - static_cast<std::uint32_t>((value >> n_bits) & 1u)));
-      while (range_ < kTop) {
-        range_ <<= 8;
-        low_.shift();
-      }
-    }
+  // The bytes, the last one padded.
+  const std::vector<std::uint8_t>& finish() {
+    if (n_ > 0) bytes_.push_back(static_cast<std::uint8_t>(acc_ << (8 - n_)));
+    acc_ = 0;
+    n_ = 0;
+    return bytes_;
   }
-  void finish() { low_.finish(); }
 
  private:
-  CarryLow low_;
-  std::uint32_t range_ = 0xFFFFFFFFu;
+  [[gnu::always_inline]] void put_short(std::uint64_t value, unsigned n_bits) {  // n_bits <= 56
+    if (n_bits == 0) return;
+    acc_ = (acc_ << n_bits) | (value & (~std::uint64_t{0} >> (64 - n_bits)));
+    n_ += n_bits;
+    while (n_ >= 8) {
+      n_ -= 8;
+      bytes_.push_back(static_cast<std::uint8_t>(acc_ >> n_));
+    }
+    acc_ &= (std::uint64_t{1} << n_) - 1;
+  }
+  std::vector<std::uint8_t>& bytes_;
+  std::uint64_t acc_ = 0;  // the n_ < 8 bits not yet in a byte
+  unsigned n_ = 0;
 };
 
-// Reads from [data, data + size); bytes past the end are an error (overrun()), never a memory read.
+// spec §5.3: reads [data, data + size) from the first byte's most significant bit; reading past the end is an error
+// (overrun()) and yields zeros.
+class RawBitReader {
+ public:
+  RawBitReader(const std::uint8_t* data, std::size_t size) : data_(data), size_(size) {}
+  [[gnu::always_inline]] std::uint64_t get(unsigned n_bits) {
+    if (n_bits == 0) return 0;
+    if (n_bits > 56) [[unlikely]] {
+      const std::uint64_t hi = take(n_bits - 32);
+      return (hi << 32) | take(32);
+    }
+    return take(n_bits);
+  }
+  // Every byte read, and the bits after the last one read are zero (the padding; the last bytes are read one by one,
+  // so nothing else is below them).
+  bool consumed_exactly() const { return !overrun_ && pos_ == size_ && have_ < 8 && buf_ == 0; }
+  bool overrun() const { return overrun_; }
+
+ private:
+  [[gnu::always_inline]] std::uint64_t take(unsigned n_bits) {  // 1 <= n_bits <= 56
+    if (have_ < n_bits) refill(n_bits);
+    const std::uint64_t v = buf_ >> (64 - n_bits);
+    buf_ <<= n_bits;
+    have_ -= n_bits;
+    return v;
+  }
+  [[gnu::always_inline]] void refill(unsigned n_bits) {
+    if (pos_ + 8 <= size_) [[likely]] {
+      // 8 bytes at once: the whole bytes that fit go in; the bits below them are those of the next byte, which the
+      // next refill ORs in again at the same place.
+      std::uint64_t w;
+      std::memcpy(&w, data_ + pos_, 8);
+      if constexpr (std::endian::native == std::endian::little) w = __builtin_bswap64(w);
+      buf_ |= w >> have_;
+      const unsigned bytes = (64 - have_) >> 3;
+      pos_ += bytes;
+      have_ += 8 * bytes;
+      return;
+    }
+    while (have_ <= 56 && pos_ < size_) {
+      buf_ |= std::uint64_t{data_[pos_++]} << (56 - have_);
+      have_ += 8;
+    }
+    if (have_ < n_bits) {
+      overrun_ = true;  // damaged: the zeros below stand for the missing bits
+      have_ = n_bits;
+    }
+  }
+  const std::uint8_t* data_;
+  std::size_t size_;
+  std::size_t pos_ = 0;
+  std::uint64_t buf_ = 0;  // the next have_ bits, from the most significant one; the bits below them are zero
+  unsigned have_ = 0;
+  bool overrun_ = false;
+};
+
+inline constexpr std::uint64_t kTop64 = std::uint64_t{1} << 32;  // spec §5.1 (v5): renormalise below 2^32
+
+// spec §5.1 (v5). The low register has 64 bits and a carry (held in 128); its 32-bit words go out through a cached
+// word and a count of pending 0xFFFFFFFF words, as LZMA's bytes do; the first word, always 0, is not written.
+// finish() ends the stream on the one value of [low, low + range) with the most trailing zero bits and drops the
+// trailing zero bytes, which the decoder reads as zeros past the end (spec §5.1: the canonical end).
+class RangeEncoder {
+ public:
+  // The two parts are built in buffers of this thread, kept from segment to segment (no allocation per segment).
+  RangeEncoder() : raw_(raw_buffer()), bytes_(range_buffer()) {
+    raw_buffer().clear();
+    bytes_.clear();
+  }
+  [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
+    const std::uint64_t bound = (range_ >> kProbBits) * p;
+    const std::uint64_t mask = bit ? ~std::uint64_t{0} : 0;
+    low_ += bound & mask;
+    range_ = ((range_ - bound) & mask) | (bound & ~mask);
+    p = adapt(p, bit != 0);
+    if (range_ < kTop64) {  // at most once (see RangeDecoder)
+      range_ <<= 32;
+      shift();
+    }
+  }
+  // Equiprobable bits, most significant first, into the raw stream (spec §5.3).
+  [[gnu::always_inline]] void encode_direct(std::uint64_t value, unsigned n_bits) { raw_.put(value, n_bits); }
+  // Ends the stream (spec §5.1's canonical end, trailing zero bytes dropped). Returns the range-coded part; raw()
+  // is the raw part, its last byte padded (spec §5.3). Both live until the next RangeEncoder on this thread.
+  const std::vector<std::uint8_t>& finish() {
+    const U128 hi = low_ + range_ - 1;
+    for (unsigned k = 64; k > 0; --k) {  // the value of [low, hi] with the most trailing zero bits
+      const U128 step = U128{1} << k;
+      const U128 v = (low_ + step - 1) & ~(step - 1);
+      if (v <= hi) {
+        low_ = v;
+        break;
+      }
+    }
+    for (int i = 0; i < 3; ++i) shift();
+    while (!bytes_.empty() && bytes_.back() == 0) bytes_.pop_back();
+    return bytes_;
+  }
+  const std::vector<std::uint8_t>& raw() { return raw_.finish(); }
+
+ private:
+  __extension__ using U128 = unsigned __int128;  // GCC and clang
+  static std::vector<std::uint8_t>& raw_buffer() {
+    thread_local std::vector<std::uint8_t> b;
+    return b;
+  }
+  static std::vector<std::uint8_t>& range_buffer() {
+    thread_local std::vector<std::uint8_t> b;
+    return b;
+  }
+  [[gnu::always_inline]] void shift() {
+    const auto word = static_cast<std::uint32_t>(low_ >> 32);
+    const auto carry = static_cast<std::uint32_t>(low_ >> 64);
+    if (word != 0xFFFFFFFFu || carry != 0) [[likely]] {
+      if (pending_ == 0 && !first_) {
+        put_word(cache_ + carry);
+      } else {
+        emit_run(carry);
+      }
+      cache_ = word;
+    } else {
+      ++pending_;
+    }
+    low_ = (low_ & 0xFFFFFFFFu) << 32;
+  }
+  [[gnu::noinline]] void emit_run(std::uint32_t carry) {
+    if (!first_) put_word(cache_ + carry);
+    for (; pending_ > 0; --pending_) put_word(0xFFFFFFFFu + carry);
+    first_ = false;
+  }
+  void put_word(std::uint32_t w) {
+    const std::uint8_t b[4] = {static_cast<std::uint8_t>(w >> 24), static_cast<std::uint8_t>(w >> 16),
+                               static_cast<std::uint8_t>(w >> 8), static_cast<std::uint8_t>(w)};
+    bytes_.insert(bytes_.end(), b, b + 4);
+  }
+  RawBitWriter raw_;
+  std::vector<std::uint8_t>& bytes_;  // the range-coded words
+  U128 low_ = 0;
+  std::uint64_t range_ = ~std::uint64_t{0};
+  std::uint32_t cache_ = 0;
+  std::uint64_t pending_ = 0;
+  bool first_ = true;
+};
+
+// spec §5.1 (v5): reads the range-coded bytes [data, data + size) as 32-bit big-endian words, zeros past the end,
+// and the direct bits from their own stream.
 class RangeDecoder {
  public:
-  RangeDecoder(const std::uint8_t* data, std::size_t size) : data_(data), size_(size) {
+  RangeDecoder(const std::uint8_t* data, std::size_t size, RawBitReader raw) : data_(data), size_(size), raw_(raw) {
+    code_ = std::uint64_t{next_word()} << 32;
+    code_ |= next_word();
+  }
+
+  // Branch-free on the bit (the caller branches on it anyway). One renormalisation restores range >= 2^32:
+  // probabilities stay in [15, 2033] (see RangeDecoderV4), so a bit leaves range >= (2^32 >> 11) * 15 > 2^24.
+  [[gnu::always_inline]] unsigned decode_bit(std::uint16_t& p) {
+    const bool bit = decide(code_, range_, p);
+    if (range_ < kTop64) {
+      range_ <<= 32;
+      code_ = (code_ << 32) | next_word();
+    }
+    return bit ? 1u : 0u;
+  }
+  [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) { return raw_.get(n_bits); }
+  // spec §4 step 7 (v5): every raw byte read and its padding zero; the range-coded bytes end in a non-zero byte
+  // (or are none); and the stream's value is the canonical end of spec §5.1. With W the last 8 bytes read (zeros
+  // past the end) and t its trailing zero bits, the value V is an odd multiple of 2^t in [low, low + range), where
+  // code = V - low; it is the one with the most trailing zeros iff neither V - 2^t nor V + 2^t is in the range:
+  // code < 2^t and range - code <= 2^t.
+  bool finished_cleanly() const {
+    if (raw_.overrun() || !raw_.consumed_exactly() || code_ >= range_) return false;
+    if (size_ > 0 && data_[size_ - 1] == 0) return false;
+    std::uint64_t w = 0;
+    for (std::size_t i = pos_ - 8; i < pos_; ++i) w = (w << 8) | (i < size_ ? data_[i] : 0u);
+    if (w == 0) return true;
+    const std::uint64_t half = std::uint64_t{1} << std::countr_zero(w);
+    return code_ < half && range_ - code_ <= half;
+  }
+  bool overrun() const { return raw_.overrun(); }
+
+ private:
+  [[gnu::always_inline]] std::uint32_t next_word() {
+    if (pos_ + 4 <= size_) [[likely]] {
+      const std::uint8_t* d = data_ + pos_;
+      pos_ += 4;
+      return (std::uint32_t{d[0]} << 24) | (std::uint32_t{d[1]} << 16) | (std::uint32_t{d[2]} << 8) | d[3];
+    }
+    return tail_word();
+  }
+  std::uint32_t tail_word() {
+    std::uint32_t w = 0;
+    for (int i = 0; i < 4; ++i, ++pos_) w = (w << 8) | (pos_ < size_ ? data_[pos_] : 0u);
+    return w;
+  }
+  const std::uint8_t* data_;
+  std::size_t size_;
+  std::size_t pos_ = 0;
+  std::uint64_t code_ = 0;
+  std::uint64_t range_ = ~std::uint64_t{0};
+  RawBitReader raw_;
+};
+
+// Versions 3 and 4 (spec §9): reads from [data, data + size); bytes past the end are an error (overrun()), never a
+// memory read. Direct bits are range-coded.
+class RangeDecoderV4 {
+ public:
+  RangeDecoderV4(const std::uint8_t* data, std::size_t size) : data_(data), size_(size) {
     for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next_byte();
   }
 
   // Branch-free on the bit (the caller branches on it anyway): the mispredicted branch is the caller's only.
   [[gnu::always_inline]] unsigned decode_bit(std::uint16_t& p) {
-    const std::uint32_t bound = (range_ >> kProbBits) * p;
-    const bool bit = code_ >= bound;
-    code_ = bit ? code_ - bound : code_;
-    range_ = bit ? range_ - bound : bound;
-    p = adapt(p, bit);
+    const bool bit = decide(code_, range_, p);
     normalize();
     return bit ? 1u : 0u;
   }
@@ -144,12 +360,12 @@ class RangeDecoder {
     }
     return v;
   }
-  // spec §5.1: a well-formed segment is consumed exactly and leaves code == 0.
+  // spec §9 (v4 §5.1): a well-formed segment is consumed exactly and leaves code == 0.
   bool finished_cleanly() const { return !overrun_ && pos_ == size_ && code_ == 0; }
   bool overrun() const { return overrun_; }
 
  private:
-  // One byte restores range >= 2^24 (spec §5.1 renormalises while range < 2^24; here that is at most once):
+  // One byte restores range >= 2^24 (the spec renormalises while range < 2^24; here that is at most once):
   // probabilities stay in [15, 2033] (Appendix A's values are in [31, 2017]; p -= p >> 4 stops at 15 and
   // p += (2048 - p) >> 4 at 2033), so a bit leaves range >= (2^24 >> 11) * 15 > 2^16, and a direct bit >= 2^23.
   [[gnu::always_inline]] void normalize() {

@@ -3,6 +3,8 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <optional>
+#include <string>
 
 #include "codec/mocarc_dct_format.hpp"
 #include "codec/mocarc_dct_init.hpp"
@@ -16,7 +18,7 @@ constexpr bool init_probs_in_range() {
     if (p < 31 || p > 2017) return false;
   return true;
 }
-static_assert(init_probs_in_range(), "RangeDecoder::normalize renormalises once: it needs initial probabilities in [31, 2017]");
+static_assert(init_probs_in_range(), "the range decoders renormalise once per bit: they need initial probabilities in [31, 2017]");
 
 static_assert(sizeof(ModelsV3) == sizeof(kInitProbsV3), "ModelsV3 and version 3's initial table must agree");
 void ModelsV3::reset() { std::memcpy(static_cast<void*>(this), kInitProbsV3, sizeof(kInitProbsV3)); }
@@ -62,7 +64,8 @@ template <class Coder>
   rc.encode_bit(msb[std::min(len, kMsbLengths - 1)], static_cast<unsigned>((v >> (len - 2)) & 1));
   rc.encode_direct(v, len - 2);
 }
-[[gnu::always_inline]] inline bool get_gamma(RangeDecoder& rc, std::uint16_t* m, std::uint64_t& v) {
+template <class Decoder>
+[[gnu::always_inline]] inline bool get_gamma(Decoder& rc, std::uint16_t* m, std::uint64_t& v) {
   unsigned len = 1;
   while (len < kGammaLen && rc.decode_bit(m[len - 1]) == 1) ++len;
   const std::uint64_t low = rc.decode_direct(len - 1);
@@ -70,7 +73,8 @@ template <class Coder>
   if (len == 64) v |= std::uint64_t{1} << 63;
   return !rc.overrun();
 }
-[[gnu::always_inline]] inline bool get_gamma_msb(RangeDecoder& rc, std::uint16_t* m, std::uint16_t* msb, std::uint64_t& v) {
+template <class Decoder>
+[[gnu::always_inline]] inline bool get_gamma_msb(Decoder& rc, std::uint16_t* m, std::uint16_t* msb, std::uint64_t& v) {
   unsigned len = 1;
   while (len < kGammaLen && rc.decode_bit(m[len - 1]) == 1) ++len;
   if (len == 1) {
@@ -82,6 +86,41 @@ template <class Coder>
   v = (len == 64 ? 0 : (std::uint64_t{1} << (len - 1))) | (top << (len - 2)) | low;
   if (len == 64) v |= std::uint64_t{1} << 63;
   return !rc.overrun();
+}
+
+// spec §3.1: unsigned LEB128, 7 bits per byte, least significant group first, at most kMaxLeb128Bytes bytes.
+void put_leb128(std::vector<std::uint8_t>& out, std::uint64_t u) {
+  do {
+    out.push_back(static_cast<std::uint8_t>((u & 0x7F) | (u > 0x7F ? 0x80 : 0)));
+    u >>= 7;
+  } while (u != 0);
+}
+// Reads one at bytes[pos...] and moves pos past it; empty if it is damaged (runs past the end or past
+// kMaxLeb128Bytes) or not minimal (a last byte 0x00 after the first), with what.
+std::optional<std::uint64_t> get_leb128(std::span<const std::uint8_t> bytes, std::size_t& pos, std::string& what) {
+  std::uint64_t u = 0;
+  for (unsigned i = 0;; ++i) {
+    if (i == kMaxLeb128Bytes || pos >= bytes.size()) {
+      what = "is damaged";
+      return std::nullopt;
+    }
+    const std::uint8_t byte = bytes[pos++];
+    u |= std::uint64_t{byte & 0x7Fu} << (7 * i);
+    if ((byte & 0x80) == 0) {
+      if (i > 0 && byte == 0) {
+        what = "is not minimal";
+        return std::nullopt;
+      }
+      return u;
+    }
+  }
+}
+
+// -a if neg else a (a < 2^62), without a branch: the signs are coin flips, and GCC branches on a sign that comes from
+// the raw stream (callgrind, choreonet/14 at 0.1 mm: 1.22 M -> 0.91 M mispredicted branches (simulated) in the bench's decode).
+[[gnu::always_inline]] inline std::int64_t with_sign(std::uint64_t a, bool neg) {
+  const std::int64_t m = -static_cast<std::int64_t>(neg);
+  return (static_cast<std::int64_t>(a) ^ m) - m;
 }
 
 // spec §4 step 6: sign model of a correction d >= 1 frames after the previous one.
@@ -174,18 +213,19 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
   out.push_back(static_cast<std::uint8_t>(s.bound_shift));
   out.push_back(static_cast<std::uint8_t>(s.step_code));
   // spec §3.1: reference field, LEB128 of 0 (none) or channel + 1, then the weight byte.
-  std::uint64_t u = s.reference == kNoReference ? 0 : std::uint64_t{s.reference} + 1;
-  do {
-    out.push_back(static_cast<std::uint8_t>((u & 0x7F) | (u > 0x7F ? 0x80 : 0)));
-    u >>= 7;
-  } while (u != 0);
+  put_leb128(out, s.reference == kNoReference ? 0 : std::uint64_t{s.reference} + 1);
   if (s.reference != kNoReference) out.push_back(static_cast<std::uint8_t>(s.weight));
   (void)n;
   Models m;
   m.reset();
-  RangeEncoder rc(out);
+  RangeEncoder rc;
   code_symbols(s, m, rc);
-  rc.finish();
+  // spec §3.2: LEB128 of the range-coded part's length, the range-coded part, the raw part.
+  const std::vector<std::uint8_t>& range_part = rc.finish();
+  const std::vector<std::uint8_t>& raw_part = rc.raw();
+  put_leb128(out, range_part.size());
+  out.insert(out.end(), range_part.begin(), range_part.end());
+  out.insert(out.end(), raw_part.begin(), raw_part.end());
 }
 
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts) {
@@ -198,11 +238,12 @@ void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::arr
 
 namespace {
 
-// The contexts of the coefficient magnitudes (spec §6.1): version 4's, and version 3's for its archives.
+// The contexts of the coefficient magnitudes (spec §6.1): versions 4 and 5's, and version 3's for its archives.
 struct ContextsV4 {
   static constexpr unsigned kN = kClasses;
   static unsigned cls(std::uint64_t sum) { return magnitude_class(sum); }
-  [[gnu::always_inline]] static bool rest(RangeDecoder& rc, Models& m, std::uint64_t sum, unsigned, std::uint64_t& v) {
+  template <class Decoder>
+  [[gnu::always_inline]] static bool rest(Decoder& rc, Models& m, std::uint64_t sum, unsigned, std::uint64_t& v) {
     const unsigned row = rest_row(sum);
     return get_gamma_msb(rc, m.rest[row], m.rest_msb[row], v);
   }
@@ -210,7 +251,8 @@ struct ContextsV4 {
 struct ContextsV3 {
   static constexpr unsigned kN = kClassesV3;
   static unsigned cls(std::uint64_t sum) { return magnitude_class_v3(sum); }
-  [[gnu::always_inline]] static bool rest(RangeDecoder& rc, ModelsV3& m, std::uint64_t, unsigned cls, std::uint64_t& v) {
+  template <class Decoder>
+  [[gnu::always_inline]] static bool rest(Decoder& rc, ModelsV3& m, std::uint64_t, unsigned cls, std::uint64_t& v) {
     return get_gamma(rc, m.rest[cls], v);
   }
 };
@@ -218,9 +260,8 @@ struct ContextsV3 {
 // spec §4-§6: the symbols of a segment's body. The decoder is a local whose address is never taken (everything
 // it calls is inlined), so that its range and code stay in registers: held in memory, every decision waited for
 // a store and a reload on its dependency chain.
-template <class Ctx, class M>
-Status read_body(std::span<const std::uint8_t> body, std::size_t n, SegmentSymbols& s, M& m) {
-  RangeDecoder rc(body.data(), body.size());
+template <class Ctx, class M, class Decoder>
+Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m) {
   std::uint64_t v = 0;
   const std::size_t N = transform_length(n);
   if (!get_gamma(rc, m.count, v) || v - 1 > N)
@@ -233,7 +274,7 @@ Status read_body(std::span<const std::uint8_t> body, std::size_t n, SegmentSymbo
       const bool neg = rc.decode_direct(1) != 0;
       if (!get_gamma(rc, m.dc, v) || v >= kMaxMagnitude)
         return verification_error("mocarc-dct segment: DC coefficient out of range");
-      q0 = neg ? -static_cast<std::int64_t>(v) : static_cast<std::int64_t>(v);
+      q0 = with_sign(v, neg);
     }
     s.coefficients[0] = q0;
   }
@@ -255,7 +296,7 @@ Status read_body(std::span<const std::uint8_t> body, std::size_t n, SegmentSymbo
           a = v + 2;
         }
       }
-      q = neg ? -static_cast<std::int64_t>(a) : static_cast<std::int64_t>(a);
+      q = with_sign(a, neg);
     }
     if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (coefficients)");
     s.coefficients[k] = q;
@@ -284,7 +325,7 @@ Status read_body(std::span<const std::uint8_t> body, std::size_t n, SegmentSymbo
     if (!get_gamma(rc, m.cmag, v) || v >= kMaxMagnitude)
       return verification_error("mocarc-dct segment: correction out of range");
     s.corrections.emplace_back(static_cast<std::uint32_t>(frame),
-                               neg ? -static_cast<std::int64_t>(v) : static_cast<std::int64_t>(v));
+                               with_sign(v, neg));
     next = frame + 1;
   }
   if (!rc.finished_cleanly())
@@ -306,38 +347,45 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     all_gap = true;
     return {};
   }
-  if (bytes.size() < 3 + 4) return verification_error("mocarc-dct segment is shorter than its header");
+  // spec §3: at least 4 bytes in version 5 (an empty range-coded part reads as zeros), 7 before.
+  if (bytes.size() < (version >= 5 ? 4u : 7u)) return verification_error("mocarc-dct segment is shorter than its header");
   s.bound_shift = bytes[0];
   s.step_code = bytes[1];
-  // spec §3.1: reference field (LEB128, at most kMaxReferenceBytes bytes), then the weight if there is one.
+  // spec §3.1: reference field (LEB128), then the weight if there is one.
   std::size_t pos = 2;
-  std::uint64_t u = 0;
-  for (unsigned i = 0;; ++i) {
-    if (i == kMaxReferenceBytes || pos >= bytes.size())
-      return verification_error("mocarc-dct segment: reference field is damaged");
-    const std::uint8_t byte = bytes[pos++];
-    u |= std::uint64_t{byte & 0x7Fu} << (7 * i);
-    if ((byte & 0x80) == 0) {
-      if (i > 0 && byte == 0) return verification_error("mocarc-dct segment: reference field is not minimal");
-      break;
-    }
-  }
+  std::string what;
+  const std::optional<std::uint64_t> field = get_leb128(bytes, pos, what);
+  if (!field) return verification_error("mocarc-dct segment: reference field " + what);
+  const std::uint64_t u = *field;
   s.reference = u == 0 ? kNoReference : static_cast<std::size_t>(u - 1);
   s.weight = kWeightOne;
   if (u != 0) {
     if (pos >= bytes.size() || bytes[pos] == 0) return verification_error("mocarc-dct segment: prediction weight is 0 or missing");
     s.weight = bytes[pos++];
   }
+  if (version >= 5) {
+    // spec §3.2: LEB128 of the range-coded part's length, the range-coded part, then the raw part.
+    const std::optional<std::uint64_t> length = get_leb128(bytes, pos, what);
+    if (!length) return verification_error("mocarc-dct segment: length of the range-coded part " + what);
+    const std::uint64_t range_len = *length;
+    if (range_len > bytes.size() - pos) return verification_error("mocarc-dct segment is shorter than its range-coded part");
+    const std::size_t raw_at = pos + static_cast<std::size_t>(range_len);
+    Models m;
+    m.reset();
+    return read_body<ContextsV4>(RangeDecoder(bytes.data() + pos, static_cast<std::size_t>(range_len),
+                                              RawBitReader(bytes.data() + raw_at, bytes.size() - raw_at)),
+                                 n, s, m);
+  }
   if (bytes.size() < pos + 4) return verification_error("mocarc-dct segment is shorter than its header");
   const std::span<const std::uint8_t> body = bytes.subspan(pos);
   if (version >= 4) {
     Models m;
     m.reset();
-    return read_body<ContextsV4>(body, n, s, m);
+    return read_body<ContextsV4>(RangeDecoderV4(body.data(), body.size()), n, s, m);
   }
   ModelsV3 m;
   m.reset();
-  return read_body<ContextsV3>(body, n, s, m);
+  return read_body<ContextsV3>(RangeDecoderV4(body.data(), body.size()), n, s, m);
 }
 
 Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q) {
