@@ -19,7 +19,7 @@ namespace mocarc::detail::dct {
 inline constexpr unsigned kProbBits = 11;                      // spec §5.2: probabilities are 11-bit
 inline constexpr std::uint16_t kProbInit = 1u << (kProbBits - 1);  // P(bit = 0) = 1/2 at the start of a segment
 inline constexpr unsigned kAdaptShift = 4;                     // spec §5.2: p += (2048 - p) >> 4 after a 0
-inline constexpr std::uint32_t kTop = 1u << 24;                // spec §5.1: renormalise below 2^24
+inline constexpr std::uint32_t kTop = 1u << 24;                // spec §9 (versions 3 and 4): renormalise below 2^24
 
 // spec §5.2's adaptation, p += (2048 - p) >> 4 after a 0 and p -= p >> 4 after a 1, as one step towards a target:
 // p + ((t - p) >> 4) (arithmetic shift, i.e. floor) with t = 2048 after a 0 and t = 15 after a 1, since
