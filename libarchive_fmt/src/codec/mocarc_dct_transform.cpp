@@ -180,6 +180,32 @@ void inverse_dct(std::span<const double> coef, std::span<double> x) {
   inverse_dct(coef, coef.size(), x);
 }
 
+namespace {
+
+// The inverse's loops without branches (K <= N/2), compiled for AVX2 too and chosen at load time: the same
+// doubles either way (no FMA, no reordering: each element is one multiplication or a move).
+[[gnu::target_clones("avx2", "default")]] void pre_twiddle(const double* coef, const double* cs, const double* sn, double sk,
+                                                            std::size_t lim, std::size_t h, fftw_complex* V) {
+  for (std::size_t k = 1; k < lim; ++k) {
+    const double a = coef[k] * sk;
+    V[k][0] = cs[k] * a + 0.0;
+    V[k][1] = sn[k] * a;
+  }
+  for (std::size_t k = lim; k <= h; ++k) {
+    V[k][0] = 0.0;
+    V[k][1] = -0.0;
+  }
+}
+[[gnu::target_clones("avx2", "default")]] void deinterleave(const double* v, std::size_t n, double* x) {
+  const std::size_t h = n / 2;
+  for (std::size_t t = 0; t < h; ++t) {
+    x[2 * t] = v[t];
+    x[2 * t + 1] = v[n - 1 - t];
+  }
+}
+
+}  // namespace
+
 void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<double> x) {
   const std::size_t n = x.size();
   if (n == 0) return;
@@ -204,15 +230,7 @@ void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<
       // 3.8 M, the whole unpack 194.7 -> 191.0 M, the same output bytes). The same doubles as the general loops
       // below, signed zeros included: there b = -0.0, and x - s * (-0.0) = x + 0.0, y + c * (-0.0) = y, with the
       // table's cos and sin > 0 for 1 <= k <= N/2.
-      for (std::size_t k = 1; k < lim; ++k) {
-        const double a = coef[k] * sk;
-        V[k][0] = e.cs[k] * a + 0.0;
-        V[k][1] = e.sn[k] * a;
-      }
-      for (std::size_t k = lim; k <= h; ++k) {
-        V[k][0] = 0.0;
-        V[k][1] = -0.0;
-      }
+      pre_twiddle(coef.data(), e.cs.data(), e.sn.data(), sk, lim, h, V);
     } else {
       for (std::size_t k = 1; k < lim; ++k) {
         const double a = C(k), b = -C(n - k);
@@ -226,10 +244,7 @@ void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<
       }
     }
     fftw_execute_dft_c2r(e.c2r, V, v);
-    for (std::size_t t = 0; t < h; ++t) {
-      x[2 * t] = v[t];
-      x[2 * t + 1] = v[n - 1 - t];
-    }
+    deinterleave(v, n, x.data());
     return;
   }
   double* in = t_in.get(n);
