@@ -81,6 +81,51 @@ struct Model {
   }
 };
 
+// Version 4's low register and its bytes (spec/CODEC-mocarc-dct.md §9): LZMA's carry propagation through a cached
+// byte and a count of pending 0xFF bytes; the first byte, always 0, is not written. The probe's coder writes
+// through it (mocarc itself writes version 5 and no longer needs it).
+class CarryLow {
+ public:
+  explicit CarryLow(std::vector<std::uint8_t>& out) : out_(out) {}
+  [[gnu::always_inline]] void add(std::uint64_t v) { low_ += v; }
+  // Moves low's top byte out (after range <<= 8). Inlined, so that a coder's state can stay in registers (an
+  // out-of-line call takes its address); the rare carry runs are not.
+  [[gnu::always_inline]] void shift() {
+    if (static_cast<std::uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
+      const std::uint8_t carry = static_cast<std::uint8_t>(low_ >> 32);
+      if (pending_ff_ == 0 && !first_) {
+        out_.push_back(static_cast<std::uint8_t>(cache_ + carry));
+      } else {
+        emit_run(out_, first_, static_cast<std::uint8_t>(cache_ + carry), static_cast<std::uint8_t>(0xFF + carry), pending_ff_);
+        first_ = false;
+        pending_ff_ = 0;
+      }
+      cache_ = static_cast<std::uint8_t>(low_ >> 24);
+    } else {
+      ++pending_ff_;
+    }
+    low_ = (low_ & 0x00FFFFFFu) << 8;
+  }
+  // Writes the final 4 bytes of low (spec §5.1): afterwards the decoder's code register is exactly 0.
+  void finish() {
+    for (int i = 0; i < 5; ++i) shift();
+  }
+
+ private:
+  // The cached byte (none before the first: spec §5.1, LZMA's first byte is 0 and dropped), then the pending
+  // 0xFFs. Static and by value: the coder's own state never has its address taken.
+  [[gnu::noinline]] static void emit_run(std::vector<std::uint8_t>& out, bool first, std::uint8_t byte, std::uint8_t ff,
+                                         std::uint64_t pending) {
+    if (!first) out.push_back(byte);
+    for (; pending > 0; --pending) out.push_back(ff);
+  }
+  std::vector<std::uint8_t>& out_;
+  std::uint64_t low_ = 0;
+  std::uint8_t cache_ = 0;
+  std::uint64_t pending_ff_ = 0;
+  bool first_ = true;
+};
+
 class Enc {
  public:
   explicit Enc(std::vector<std::uint8_t>& out) : low_(out) {}
@@ -98,7 +143,7 @@ class Enc {
   void finish() { low_.finish(); }
 
  private:
-  CarryLow low_;  // v4's byte output with its carry (codec/mocarc_dct_rc.hpp)
+  CarryLow low_;  // v4's byte output with its carry (above)
   std::uint32_t range_ = 0xFFFFFFFFu;
 };
 
