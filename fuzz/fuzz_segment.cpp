@@ -1,7 +1,7 @@
 // libFuzzer target: the mocarc-dct segment parser and reconstruction (spec/CODEC-mocarc-dct.md §3-§7) on arbitrary
-// bytes, for bitstream versions 3, 4 and 5 (scripts/fuzz.sh). The archive target rarely gets this far: the
+// bytes, for bitstream versions 3 to 6 (scripts/fuzz.sh). The archive target rarely gets this far: the
 // container's Fletcher32 rejects a mutated payload before any segment is parsed.
-// Input: byte 0 picks the version (3 + byte % 3) and one of four block lengths; the rest is the segment.
+// Input: byte 0 picks the version (3 + byte % 4) and one of four block lengths; the rest is the segment.
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -13,8 +13,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace mocarc::detail::dct;
   if (size < 1) return 0;
   static constexpr std::size_t kLengths[4] = {240, 400, 450, 2048};  // the golden archives' blocks, and a full one
-  const std::int64_t version = 3 + data[0] % 3;
-  const std::size_t n = kLengths[(data[0] / 3) % 4];
+  const std::int64_t version = 3 + data[0] % 4;
+  const std::size_t n = kLengths[(data[0] / 4) % 4];
   const std::span<const std::uint8_t> segment(data + 1, size - 1);
   SegmentSymbols s;
   bool all_gap = false;

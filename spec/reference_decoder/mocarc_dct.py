@@ -12,8 +12,8 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 5  # spec §2: the codec parameter "version" mocarc writes
-VERSIONS = (3, 4, 5)  # the versions this decoder reads (spec §9: versions 3 and 4's archives stay readable)
+VERSION = 6  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4, 5, 6)  # the versions this decoder reads (spec §9: versions 3, 4 and 5's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
@@ -33,6 +33,8 @@ GAMMA_LEN = 64
 MAX_MAGNITUDE = 1 << 62
 # spec §3.1
 WEIGHT_SHIFT = 4
+DEFAULT_STEP_CODE = 148  # spec §3 (version 6): the step code of a header byte without bit 7
+CODED_WEIGHTS = (None, 16, 8, 12, 14, 18)  # spec §3 (version 6): the weights of weight codes 1-5
 MAX_LEB128_BYTES = 5  # spec §3.1, §3.2: a LEB128 field has at most 5 bytes
 MAX_REFERENCE_DEPTH = 8
 
@@ -309,10 +311,12 @@ OFFSET_V3 = _layout(3)
 
 
 class RawBits:
-    """spec §5.3: the raw stream, read from the most significant bit of its first byte."""
+    """spec §5.3: the raw stream, read from the most significant bit of its first byte (version 5), or, backward,
+    from the most significant bit of its last byte, byte by byte towards the first (version 6)."""
 
-    def __init__(self, data):
-        self.data, self.bit_pos, self.overrun = data, 0, False
+    def __init__(self, data, backward=False):
+        self.data = data[::-1] if backward else data
+        self.bit_pos, self.overrun = 0, False
 
     def direct(self, n):
         v = 0
@@ -326,12 +330,17 @@ class RawBits:
             v = (v << 1) | b
         return v
 
+    def bytes_used(self):
+        return (self.bit_pos + 7) // 8
+
+    def padding_is_zero(self):
+        """The bits of the last byte used after the last one read (the padding) are zero."""
+        pad = self.bytes_used() * 8 - self.bit_pos
+        return pad == 0 or self.data[self.bytes_used() - 1] & ((1 << pad) - 1) == 0
+
     def consumed_exactly(self):
-        """Every byte read; the bits after the last one read (the padding) are zero."""
-        if self.overrun or (self.bit_pos + 7) // 8 != len(self.data):
-            return False
-        pad = len(self.data) * 8 - self.bit_pos
-        return pad == 0 or self.data[-1] & ((1 << pad) - 1) == 0
+        """Every byte read, the padding zero."""
+        return not self.overrun and self.bytes_used() == len(self.data) and self.padding_is_zero()
 
 
 class _AdaptiveBits:
@@ -357,8 +366,10 @@ class RangeDecoder64(_AdaptiveBits):
     """spec §5.1: a 64-bit range, renormalised by 32-bit big-endian words, zeros past the end; direct bits from
     the raw stream (spec §5.3)."""
 
-    def __init__(self, data, raw):
+    def __init__(self, data, raw, backward):
+        """data: the bytes read from the front (version 6: the whole body; version 5: the range-coded part)."""
         self.data, self.raw, self.pos, self.range, self.code = data, raw, 0, (1 << 64) - 1, 0
+        self.backward = backward
         self.code = (self._word() << 32) | self._word()
 
     @property
@@ -381,18 +392,27 @@ class RangeDecoder64(_AdaptiveBits):
         return self.raw.direct(n)
 
     def finished_cleanly(self):
-        """spec §4 step 7 and §5.1's canonical end."""
-        if not self.raw.consumed_exactly() or self.code >= self.range:
+        """spec §4 step 7 and §5.1's end (version 6; version 5 in §9)."""
+        if self.raw.overrun or self.code >= self.range:
             return False
-        if len(self.data) > 0 and self.data[-1] == 0:
-            return False
-        w = 0
+        w = 0  # the last 8 bytes read, zeros past the end
         for i in range(self.pos - 8, self.pos):
             w = (w << 8) | (self.data[i] if i < len(self.data) else 0)
-        if w == 0:
-            return True
-        half = w & -w  # 2^t, t = the trailing zero bits of w
-        return self.code < half and self.range - self.code <= half
+        if not self.backward:                           # version 5: the canonical value
+            if not self.raw.consumed_exactly() or (len(self.data) > 0 and self.data[-1] == 0):
+                return False
+            if w == 0:
+                return True
+            half = w & -w  # 2^t, t = the trailing zero bits of w
+            return self.code < half and self.range - self.code <= half
+        for m in range(1, 9):                           # version 6: the first aligned block inside the interval
+            block = 1 << (64 - 8 * m)
+            off = self.code - (w % block)
+            if off >= 0 and off + block <= self.range:
+                range_bytes = self.pos - 8 + m
+                return (off < block and range_bytes <= len(self.data)
+                        and self.raw.bytes_used() == len(self.data) - range_bytes and self.raw.padding_is_zero())
+        return False
 
 
 class RangeDecoder(_AdaptiveBits):
@@ -535,23 +555,48 @@ def parse_segment(data, n, version=VERSION):
         if len(data) != 1:
             raise ValueError("all-gap segment has trailing bytes")
         return None
-    if len(data) < (4 if version >= 5 else 7):
-        raise ValueError("segment is shorter than its header")
-    seg = {"bound_shift": data[0], "step_code": data[1], "reference": None, "weight": 1 << WEIGHT_SHIFT}
-    u, pos = _leb128(data, 2, "reference field")                          # spec §3.1
-    if u != 0:
-        if pos >= len(data) or data[pos] == 0:
-            raise ValueError("prediction weight is 0 or missing")
-        seg["reference"], seg["weight"] = u - 1, data[pos]
-        pos += 1
     if version not in VERSIONS:
         raise ValueError("bitstream version %r is not read by this decoder" % (version,))
-    if version >= 5:                                                      # spec §3.2
+    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE, "reference": None, "weight": 1 << WEIGHT_SHIFT}
+    if version >= 6:                                                      # spec §3
+        h, pos = data[0], 1
+        if h & 0x78:
+            raise ValueError("reserved header bits are set")
+        wc = h & 7
+        if wc == 7:
+            raise ValueError("weight code 7 is reserved")
+        if h & 0x80:
+            if len(data) < 3:
+                raise ValueError("segment is shorter than its header")
+            seg["bound_shift"], seg["step_code"], pos = data[1], data[2], 3
+        if wc != 0:
+            seg["reference"], pos = _leb128(data, pos, "reference channel")   # spec §3.1
+            if wc == 6:
+                if pos >= len(data) or data[pos] == 0:
+                    raise ValueError("prediction weight is 0 or missing")
+                seg["weight"], pos = data[pos], pos + 1
+            else:
+                seg["weight"] = CODED_WEIGHTS[wc]
+        if pos >= len(data):
+            raise ValueError("segment has no body")
+        body = data[pos:]                                                 # spec §3.2
+        rc = RangeDecoder64(body, RawBits(body, backward=True), backward=True)
+    elif len(data) < (4 if version >= 5 else 7):
+        raise ValueError("segment is shorter than its header")
+    else:
+        seg["bound_shift"], seg["step_code"] = data[0], data[1]           # spec §9: versions 3 to 5
+        u, pos = _leb128(data, 2, "reference field")
+        if u != 0:
+            if pos >= len(data) or data[pos] == 0:
+                raise ValueError("prediction weight is 0 or missing")
+            seg["reference"], seg["weight"] = u - 1, data[pos]
+            pos += 1
+    if version == 5:
         range_len, pos = _leb128(data, pos, "length of the range-coded part")
         if range_len > len(data) - pos:
             raise ValueError("segment is shorter than its range-coded part")
-        rc = RangeDecoder64(data[pos:pos + range_len], RawBits(data[pos + range_len:]))
-    else:
+        rc = RangeDecoder64(data[pos:pos + range_len], RawBits(data[pos + range_len:]), backward=False)
+    elif version <= 4:
         if len(data) < pos + 4:
             raise ValueError("segment is shorter than its header")
         rc = RangeDecoder(data[pos:])

@@ -197,48 +197,57 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
   auto enc = dct_scheme().encode(cs, o);
   ASSERT_TRUE(enc.ok());
   std::mt19937 rng(11);
-  std::size_t detected = 0, trials = 0;
+  std::size_t flips_detected = 0, flips = 0, cuts_detected = 0, cuts = 0;
+  auto detected = [&](const EncodedSet& bad) {
+    auto d = decode_all(dct_scheme(), bad);
+    if (!d.ok()) {
+      EXPECT_EQ(d.error().kind, ErrorKind::verification);
+    }
+    return !d.ok();
+  };
   for (std::size_t s = 0; s < enc->segments.size(); ++s) {
     const std::vector<std::uint8_t> good = enc->segments[s];
-    // Every truncation is an error.
+    // The raw part is the segment's last bytes (spec §3.2, version 6); the rest is the header and the range-coded part.
+    std::size_t raw_at = good.size();
+    if (good.size() > 1) {
+      detail::dct::SegmentSymbols sym;
+      bool all_gap = false;
+      const std::size_t n = std::min<std::size_t>(enc->layout.block_frames, cs.n_frames - (s % enc->layout.n_blocks) * enc->layout.block_frames);
+      ASSERT_TRUE(detail::dct::read_segment(good, n, sym, all_gap).ok());
+      raw_at = good.size() - (detail::dct::direct_bits(sym) + 7) / 8;
+    }
+    // Truncations and extensions: almost all detected (the raw part is read from the end, so a cut or an added byte
+    // moves every direct bit, and the range-coded part must end where the raw part begins, spec §4 step 7).
     for (std::size_t len = 0; len < good.size(); ++len) {
       EncodedSet bad = *enc;
       bad.segments[s].resize(len);
-      auto d = decode_all(dct_scheme(), bad);
-      ASSERT_FALSE(d.ok()) << "truncated to " << len;
-      EXPECT_EQ(d.error().kind, ErrorKind::verification);
+      ++cuts;
+      cuts_detected += detected(bad);
     }
-    // Bit flips never crash. Those before the raw stream (header, reference, the range-coded part) are almost all
-    // detected (spec §5.1: the coder must end on the canonical value); the raw bits carry no redundancy (spec §3.2):
-    // a flip there changes a sign or a low magnitude bit, and only the container's checksums see it.
-    std::size_t raw_at = good.size();
-    if (good.size() > 1) {
-      std::size_t p = 2;
-      while (good[p] & 0x80) ++p;  // the reference field
-      if (good[p++] != 0) ++p;     // the weight
-      std::uint64_t range_len = 0;
-      for (unsigned i = 0;; ++i) {
-        range_len |= std::uint64_t{good[p] & 0x7Fu} << (7 * i);
-        if ((good[p++] & 0x80) == 0) break;
-      }
-      raw_at = p + range_len;
+    for (unsigned extra : {0x00u, 0x5Au, 0xFFu}) {
+      EncodedSet bad = *enc;
+      bad.segments[s].push_back(static_cast<std::uint8_t>(extra));
+      ++cuts;
+      cuts_detected += detected(bad);
     }
+    // Bit flips never crash. Those before the raw part (header, reference, the range-coded part) are almost all
+    // detected; the raw bits carry no redundancy: a flip there changes a sign or a low magnitude bit, and only the
+    // container's checksums see it.
     for (int t = 0; t < 300; ++t) {
       EncodedSet bad = *enc;
       std::uniform_int_distribution<std::size_t> pos(0, good.size() * 8 - 1);
       const std::size_t p = pos(rng);
       bad.segments[s][p / 8] ^= static_cast<std::uint8_t>(1u << (p % 8));
-      auto d = decode_all(dct_scheme(), bad);
+      const bool d = detected(bad);
       if (p / 8 >= raw_at) continue;
-      ++trials;
-      if (!d.ok()) ++detected;
+      ++flips;
+      flips_detected += d;
     }
-    // Extra bytes are an error.
-    EncodedSet bad = *enc;
-    bad.segments[s].push_back(0);
-    EXPECT_FALSE(decode_all(dct_scheme(), bad).ok());
   }
-  EXPECT_GE(static_cast<double>(detected), 0.95 * static_cast<double>(trials));
+  EXPECT_GE(static_cast<double>(flips_detected), 0.95 * static_cast<double>(flips));
+  EXPECT_GE(static_cast<double>(cuts_detected), 0.99 * static_cast<double>(cuts));
+  std::printf("flips before the raw part detected %zu of %zu; truncations and extensions %zu of %zu\n", flips_detected,
+              flips, cuts_detected, cuts);
 }
 
 // spec §2: the encoder's layout. 2048-frame blocks, except one block for a recording of at most 8192 frames whose
@@ -280,9 +289,13 @@ TEST(MocarcDct, BadReferencesAreErrors) {
   auto enc = dct_scheme().encode(cs, o);
   ASSERT_TRUE(enc.ok());
   const std::size_t nb = enc->layout.n_blocks;
-  std::vector<std::size_t> predicted;  // segment indices of block 0 with a one-byte reference field
-  for (std::size_t i = 0; i < enc->segments.size(); ++i)
-    if (i % nb == 0 && enc->segments[i][0] != 0xFF && enc->segments[i][2] != 0) predicted.push_back(i);
+  // Segment indices of block 0 with a reference and the default step: the header byte has a weight code, the
+  // reference channel is byte 1 (spec §3, version 6).
+  std::vector<std::size_t> predicted;
+  for (std::size_t i = 0; i < enc->segments.size(); ++i) {
+    const std::uint8_t h = enc->segments[i][0];
+    if (i % nb == 0 && h != 0xFF && (h & 0x80) == 0 && (h & 0x07) != 0) predicted.push_back(i);
+  }
   ASSERT_GE(predicted.size(), 2u);
   const std::size_t i = predicted[0], j = predicted[1];
   auto expect_damaged = [&](const EncodedSet& bad, const char* what) {
@@ -291,15 +304,22 @@ TEST(MocarcDct, BadReferencesAreErrors) {
     EXPECT_EQ(d.error().kind, ErrorKind::verification);
   };
   EncodedSet bad = *enc;
-  bad.segments[i][2] = static_cast<std::uint8_t>(i / nb + 1);
+  bad.segments[i][1] = static_cast<std::uint8_t>(i / nb);
   expect_damaged(bad, "reference to itself");
   bad = *enc;
-  bad.segments[i][2] = 100;
+  bad.segments[i][1] = 99;
   expect_damaged(bad, "reference to channel 99 of 9");
   bad = *enc;
-  bad.segments[i][2] = static_cast<std::uint8_t>(j / nb + 1);
-  bad.segments[j][2] = static_cast<std::uint8_t>(i / nb + 1);
+  bad.segments[i][1] = static_cast<std::uint8_t>(j / nb);
+  bad.segments[j][1] = static_cast<std::uint8_t>(i / nb);
   expect_damaged(bad, "cycle of two references");
+  // The reserved header bits and weight code 7 (spec §3).
+  bad = *enc;
+  bad.segments[i][0] |= 0x08;
+  expect_damaged(bad, "a reserved header bit");
+  bad = *enc;
+  bad.segments[i][0] |= 0x07;
+  expect_damaged(bad, "weight code 7");
 }
 
 TEST(MocarcDct, RejectsBadLayouts) {
@@ -422,37 +442,90 @@ TEST(MocarcDct, DecodedSumsWithoutTheValues) {
   EXPECT_EQ(kept->decoded.size(), cs.x.size());
 }
 
-// Dumps segments and the C++ decode, then runs tests/python/check_mocarc_dct.py (spec/reference_decoder).
+// Dumps segments and the C++ decode, then runs tests/python/check_mocarc_dct.py (spec/reference_decoder), for an
+// absolute bound (default headers, references) and an error-rate target (a bound_shift per channel: headers with
+// their step fields, spec §3).
 TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   if (std::system("/usr/bin/python3 -c 'import numpy' >/dev/null 2>&1") != 0)
     GTEST_SKIP() << "/usr/bin/python3 with numpy is absent: skipping the reference-decoder check";
-  test::TempDir dir;
   // 4771 frames: blocks of 2048, 2048 and 675 (an odd transform length, spec §7.1), with references.
   ChannelSet cs = make_channels(4771, 6, 0.3, 0.05, 14, 500.0);
   for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[5 * cs.n_frames + f] = 0;  // an all-gap channel
-  EncodeOptions o;
-  o.target.value = 0.5;
-  auto enc = dct_scheme().encode(cs, o);
-  ASSERT_TRUE(enc.ok());
-  auto dec = decode_all(dct_scheme(), *enc);
-  ASSERT_TRUE(dec.ok());
-  const EncodedLayout& L = enc->layout;
-  {
-    std::ofstream meta(dir.file("meta.txt"));
-    meta.precision(17);
-    meta << "bound " << std::get<double>(L.params[1].second) << "\n"
-         << "n_frames " << L.n_frames << "\nn_channels " << L.n_channels << "\nblock_frames " << L.block_frames
-         << "\nn_blocks " << L.n_blocks << "\n";
-    for (std::size_t i = 0; i < enc->segments.size(); ++i) {
-      std::ofstream seg(dir.file("seg_" + std::to_string(i) + ".bin"), std::ios::binary);
-      seg.write(reinterpret_cast<const char*>(enc->segments[i].data()), static_cast<std::streamsize>(enc->segments[i].size()));
+  for (const bool rate : {false, true}) {
+    test::TempDir dir;
+    EncodeOptions o;
+    o.target = rate ? Target{TargetKind::max_error_rate, 1e-3} : Target{TargetKind::max_abs_error, 0.5};
+    auto enc = dct_scheme().encode(cs, o);
+    ASSERT_TRUE(enc.ok());
+    auto dec = decode_all(dct_scheme(), *enc);
+    ASSERT_TRUE(dec.ok());
+    const EncodedLayout& L = enc->layout;
+    std::size_t explicit_steps = 0, predicted = 0;
+    {
+      std::ofstream meta(dir.file("meta.txt"));
+      meta.precision(17);
+      meta << "bound " << std::get<double>(L.params[1].second) << "\n"
+           << "n_frames " << L.n_frames << "\nn_channels " << L.n_channels << "\nblock_frames " << L.block_frames
+           << "\nn_blocks " << L.n_blocks << "\n";
+      for (std::size_t i = 0; i < enc->segments.size(); ++i) {
+        const std::vector<std::uint8_t>& g = enc->segments[i];
+        explicit_steps += g[0] != 0xFF && (g[0] & 0x80) != 0;
+        predicted += g[0] != 0xFF && (g[0] & 0x07) != 0;
+        std::ofstream seg(dir.file("seg_" + std::to_string(i) + ".bin"), std::ios::binary);
+        seg.write(reinterpret_cast<const char*>(g.data()), static_cast<std::streamsize>(g.size()));
+      }
+      std::ofstream exp(dir.file("expected.f64"), std::ios::binary);
+      exp.write(reinterpret_cast<const char*>(dec->data()), static_cast<std::streamsize>(dec->size() * sizeof(double)));
     }
-    std::ofstream exp(dir.file("expected.f64"), std::ios::binary);
-    exp.write(reinterpret_cast<const char*>(dec->data()), static_cast<std::streamsize>(dec->size() * sizeof(double)));
+    EXPECT_GT(predicted, 0u);
+    if (rate) EXPECT_GT(explicit_steps, 0u);
+    else EXPECT_EQ(explicit_steps, 0u);
+    const std::string cmd = std::string("/usr/bin/python3 ") + MOCARC_SOURCE_DIR + "/tests/python/check_mocarc_dct.py " +
+                            dir.path().string();
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
   }
-  const std::string cmd = std::string("/usr/bin/python3 ") + MOCARC_SOURCE_DIR + "/tests/python/check_mocarc_dct.py " +
-                          dir.path().string();
-  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+}
+
+// spec §3 (version 6): every header form reads back as written: the default step in the header byte alone, the
+// step fields, a coded weight, and a weight byte.
+TEST(MocarcDct, SegmentHeadersReadBack) {
+  using namespace detail::dct;
+  for (unsigned shift : {0u, 3u})
+    for (unsigned step : {kDefaultStepCode, 140u})
+      for (std::size_t ref : {kNoReference, std::size_t{4}, std::size_t{300}})
+        for (unsigned weight : {16u, 12u, 18u, 5u, 255u}) {
+          SegmentSymbols s;
+          s.bound_shift = shift;
+          s.step_code = step;
+          s.reference = ref;
+          s.weight = ref == kNoReference ? kWeightOne : weight;
+          s.coefficients = {-4000, 0, 12, -1, 0, 0, 3};
+          s.corrections = {{7, 1}, {8, -2}, {100, 1}};
+          std::vector<std::uint8_t> bytes;
+          write_segment(s, 400, bytes);
+          const bool coded = weight == 16 || weight == 12 || weight == 18;
+          const std::size_t header = 1 + (shift != 0 || step != kDefaultStepCode ? 2 : 0) +
+                                     (ref == kNoReference ? 0 : (ref < 128 ? 1 : 2) + (coded ? 0 : 1));
+          SegmentSymbols r;
+          bool all_gap = true;
+          ASSERT_TRUE(read_segment(bytes, 400, r, all_gap).ok());
+          EXPECT_FALSE(all_gap);
+          EXPECT_EQ(r.bound_shift, shift);
+          EXPECT_EQ(r.step_code, step);
+          EXPECT_EQ(r.reference, ref);
+          EXPECT_EQ(r.weight, s.weight);
+          EXPECT_EQ(r.coefficients, s.coefficients);
+          EXPECT_EQ(r.corrections, s.corrections);
+          // The body is the range-coded part and the raw part (the direct bits, whole bytes): no length field.
+          SegmentSymbols body_only = s;
+          body_only.bound_shift = 0;
+          body_only.step_code = kDefaultStepCode;
+          body_only.reference = kNoReference;
+          std::vector<std::uint8_t> plain;
+          write_segment(body_only, 400, plain);
+          EXPECT_EQ(bytes.size(), header + plain.size() - 1);
+          EXPECT_EQ(plain[0], 0u);
+        }
 }
 
 }  // namespace

@@ -29,7 +29,7 @@ using namespace dct;
 // with the correction costs below: step code 144 (2 x bound, the best of 1.5/2/2.5/3 x) 3.962 / 1.857 / 1.284;
 // at 0.5 / 1.0 mm 146 1.851 / 1.277, 147 1.851 / 1.275, 148 1.850 / 1.275, 150 1.853 / 1.279, 152 1.862 / 1.287
 // (before the correction costs were refitted for it, next).
-constexpr unsigned kStepCodeDefault = kStepCodeBias + 20;
+constexpr unsigned kStepCodeDefault = kDefaultStepCode;  // spec §3 (v6): the step a header byte implies
 constexpr double kDeadzone = 0.15;
 // The same for prediction residuals (spec §3.1): dance files 0.5 / 1.0 mm, 0.15 1.870 / 1.293, 0.10 1.860 / 1.286,
 // 0.05 1.857 / 1.284, 0 1.861 / 1.288 (a deadzone pulls q towards the prediction, which is biased).

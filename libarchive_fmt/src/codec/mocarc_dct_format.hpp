@@ -15,7 +15,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 5;       // spec §2: params "version" (3 and 4 are decoded too, spec §9)
+inline constexpr std::int64_t kFormatVersion = 6;       // spec §2: params "version" (3, 4 and 5 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -31,6 +31,15 @@ inline std::size_t encoder_block_frames(std::size_t n_frames) {
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)
+// spec §3 (version 6): the header byte. Bit 7: bound_shift and step_code follow (else 0 and kDefaultStepCode);
+// bits 0-2: the weight code (0: no reference; 1-5: a reference with weight kCodedWeights[code]; 6: a reference
+// with a weight byte); bits 3-6 are 0.
+inline constexpr std::uint8_t kHeaderExplicitStep = 0x80;
+inline constexpr std::uint8_t kHeaderReserved = 0x78;
+inline constexpr std::uint8_t kHeaderWeightMask = 0x07;
+inline constexpr unsigned kDefaultStepCode = kStepCodeBias + 20;  // step = 2^(5/4) bound, mocarc's choice (spec §3)
+inline constexpr unsigned kCodedWeights[6] = {0, 16, 8, 12, 14, 18};  // index: weight code 1-5 (0: no reference)
+inline constexpr unsigned kWeightByteCode = 6;
 inline constexpr std::size_t kMaxBlockFrames = 1u << 20; // spec §2: a decoder may reject larger blocks
 // spec §3.1: inter-channel prediction. A segment may name a reference channel of the same block; its
 // coefficients are q[k] = pred[k] + d[k], pred[k] = (w * q_ref[k] + 2^(kWeightShift-1)) >> kWeightShift.
@@ -135,6 +144,8 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
 // fields): counts[i][b] += 1 for every decision b with model i. What the initial table is trained from
 // (bench/mocarc_train_init.cpp). counts must have sizeof(Models) / 2 entries.
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts);
+// The number of direct bits of `s` (spec §5.3: the raw part holds ceil(direct_bits / 8) bytes).
+std::size_t direct_bits(const SegmentSymbols& s);
 // Parses a segment of bitstream `version` (kOldestVersion..kFormatVersion) for a block of n frames. all_gap is
 // set for a block without valid samples.
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,

@@ -1,8 +1,10 @@
 // mocarc_dct_rc.hpp (private): the binary adaptive range coders of mocarc-dct (spec/CODEC-mocarc-dct.md §5).
-// Version 5 (RangeEncoder, RangeDecoder): a range of 64 bits renormalised 32 bits at a time, so that a
+// Versions 5 and 6 (RangeEncoder, RangeDecoder): a range of 64 bits renormalised 32 bits at a time, so that a
 // renormalisation, and its mispredicted branch, comes four times less often than with bytes; the direct
 // (equiprobable) bits go to a raw bit stream of their own (RawBitWriter, RawBitReader), off the coder's dependency
-// chain. Versions 3 and 4 (RangeDecoderV4, decode only): LZMA's coder (11-bit probabilities, 32-bit range, byte
+// chain. Version 5 puts the raw part after the range-coded part, whose length precedes both; version 6 reads the
+// raw part backwards from the segment's end and needs no length: the range-coded part ends on a byte-aligned
+// interval, so that the decoder may read the raw bytes beyond it and still find where it ended (spec §5.1). Versions 3 and 4 (RangeDecoderV4, decode only): LZMA's coder (11-bit probabilities, 32-bit range, byte
 // renormalisation, carries through a cached byte) without its always-zero first byte. Both adapt by kAdaptShift.
 // Written by hand because no Debian library exposes a bit-level adaptive coder with a specifiable bitstream
 // (liblzma's range coder is internal to its LZMA2 format).
@@ -12,6 +14,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 #include <vector>
 
 namespace mocarc::detail::dct {
@@ -87,11 +90,13 @@ class RawBitWriter {
   unsigned n_ = 0;
 };
 
-// spec §5.3: reads [data, data + size) from the first byte's most significant bit; reading past the end is an error
-// (overrun()) and yields zeros.
-class RawBitReader {
+// spec §5.3: reads [data, data + size) from the first byte's most significant bit (version 5), or (Backward,
+// version 6) from the most significant bit of the last byte, byte by byte towards the first; reading past the end
+// is an error (overrun()) and yields zeros.
+template <bool Backward>
+class BasicRawBitReader {
  public:
-  RawBitReader(const std::uint8_t* data, std::size_t size) : data_(data), size_(size) {}
+  BasicRawBitReader(const std::uint8_t* data, std::size_t size) : data_(data), size_(size), left_(size) {}
   [[gnu::always_inline]] std::uint64_t get(unsigned n_bits) {
     if (n_bits == 0) return 0;
     if (n_bits > 56) [[unlikely]] {
@@ -100,9 +105,15 @@ class RawBitReader {
     }
     return take(n_bits);
   }
-  // Every byte read, and the bits after the last one read are zero (the padding; the last bytes are read one by one,
-  // so nothing else is below them).
-  bool consumed_exactly() const { return !overrun_ && pos_ == size_ && have_ < 8 && buf_ == 0; }
+  // The bytes holding the bits read: ceil(bits read / 8).
+  std::size_t bytes_used() const { return size_ - left_ - (have_ >> 3); }
+  // The bits of the last byte used after the last bit read (the padding) are zero.
+  bool padding_is_zero() const {
+    const unsigned pad = have_ & 7;
+    return pad == 0 || (buf_ >> (64 - pad)) == 0;
+  }
+  // Every byte read, and the padding zero (version 5: the raw part is the segment's tail).
+  bool consumed_exactly() const { return !overrun_ && bytes_used() == size_ && padding_is_zero(); }
   bool overrun() const { return overrun_; }
 
  private:
@@ -114,20 +125,26 @@ class RawBitReader {
     return v;
   }
   [[gnu::always_inline]] void refill(unsigned n_bits) {
-    if (pos_ + 8 <= size_) [[likely]] {
+    if (left_ >= 8) [[likely]] {
       // 8 bytes at once: the whole bytes that fit go in; the bits below them are those of the next byte, which the
       // next refill ORs in again at the same place.
       std::uint64_t w;
-      std::memcpy(&w, data_ + pos_, 8);
-      if constexpr (std::endian::native == std::endian::little) w = __builtin_bswap64(w);
+      if constexpr (Backward) {
+        std::memcpy(&w, data_ + left_ - 8, 8);  // the byte at left_ - 1 first: a little-endian load
+        if constexpr (std::endian::native == std::endian::big) w = __builtin_bswap64(w);
+      } else {
+        std::memcpy(&w, data_ + (size_ - left_), 8);
+        if constexpr (std::endian::native == std::endian::little) w = __builtin_bswap64(w);
+      }
       buf_ |= w >> have_;
       const unsigned bytes = (64 - have_) >> 3;
-      pos_ += bytes;
+      left_ -= bytes;
       have_ += 8 * bytes;
       return;
     }
-    while (have_ <= 56 && pos_ < size_) {
-      buf_ |= std::uint64_t{data_[pos_++]} << (56 - have_);
+    while (have_ <= 56 && left_ > 0) {
+      --left_;
+      buf_ |= std::uint64_t{data_[Backward ? left_ : size_ - 1 - left_]} << (56 - have_);
       have_ += 8;
     }
     if (have_ < n_bits) {
@@ -137,18 +154,22 @@ class RawBitReader {
   }
   const std::uint8_t* data_;
   std::size_t size_;
-  std::size_t pos_ = 0;
-  std::uint64_t buf_ = 0;  // the next have_ bits, from the most significant one; the bits below them are zero
+  std::size_t left_;       // bytes not yet loaded
+  std::uint64_t buf_ = 0;  // the next have_ bits, from the most significant one; the bits below them are zero or
+                           // those of the next byte to load
   unsigned have_ = 0;
   bool overrun_ = false;
 };
+using RawBitReader = BasicRawBitReader<false>;          // version 5
+using BackwardRawBitReader = BasicRawBitReader<true>;   // version 6
 
 inline constexpr std::uint64_t kTop64 = std::uint64_t{1} << 32;  // spec §5.1 (v5): renormalise below 2^32
 
-// spec §5.1 (v5). The low register has 64 bits and a carry (held in 128); its 32-bit words go out through a cached
+// spec §5.1. The low register has 64 bits and a carry (held in 128); its 32-bit words go out through a cached
 // word and a count of pending 0xFFFFFFFF words, as LZMA's bytes do; the first word, always 0, is not written.
-// finish() ends the stream on the one value of [low, low + range) with the most trailing zero bits and drops the
-// trailing zero bytes, which the decoder reads as zeros past the end (spec §5.1: the canonical end).
+// finish() (version 6) ends the stream on the first byte-aligned interval inside the final one, with as few bytes as
+// possible. (Version 5 ended on the value of [low, low + range) with the most trailing zero bits, without its
+// trailing zero bytes; mocarc writes version 6 only.)
 class RangeEncoder {
  public:
   // The two parts are built in buffers of this thread, kept from segment to segment (no allocation per segment).
@@ -169,20 +190,26 @@ class RangeEncoder {
   }
   // Equiprobable bits, most significant first, into the raw stream (spec §5.3).
   [[gnu::always_inline]] void encode_direct(std::uint64_t value, unsigned n_bits) { raw_.put(value, n_bits); }
-  // Ends the stream (spec §5.1's canonical end, trailing zero bytes dropped). Returns the range-coded part; raw()
-  // is the raw part, its last byte padded (spec §5.3). Both live until the next RangeEncoder on this thread.
+  // Ends the stream (spec §5.1, version 6): with m the fewest bytes, 1 <= m <= 8, and s = 64 - 8 m, such that the
+  // first multiple V of 2^s at or above low has [V, V + 2^s) inside [low, low + range), the stream ends on V's first
+  // m bytes of the window: whatever bytes follow them, the decoder's value stays in the final interval. Since
+  // range >= 2^32, m <= 5 (an interval of 2^32 holds an aligned 2^24-block), so V's lowest word is not 0xFFFFFFFF
+  // and the three word shifts write everything. Returns the range-coded part; raw() is the raw part, its last byte
+  // padded (spec §5.3). Both live until the next RangeEncoder on this thread.
   const std::vector<std::uint8_t>& finish() {
-    const U128 hi = low_ + range_ - 1;
-    for (unsigned k = 64; k > 0; --k) {  // the value of [low, hi] with the most trailing zero bits
-      const U128 step = U128{1} << k;
-      const U128 v = (low_ + step - 1) & ~(step - 1);
-      if (v <= hi) {
+    const U128 end = low_ + range_;  // one past the interval
+    unsigned m = 8;
+    for (unsigned k = 1; k < 8; ++k) {
+      const U128 block = U128{1} << (64 - 8 * k);
+      const U128 v = (low_ + block - 1) & ~(block - 1);
+      if (v + block <= end) {
+        m = k;
         low_ = v;
         break;
       }
     }
     for (int i = 0; i < 3; ++i) shift();
-    while (!bytes_.empty() && bytes_.back() == 0) bytes_.pop_back();
+    bytes_.resize(bytes_.size() - 8 + m);  // the window's last 8 - m bytes are V's zeros
     return bytes_;
   }
   const std::vector<std::uint8_t>& raw() { return raw_.finish(); }
@@ -231,11 +258,14 @@ class RangeEncoder {
   bool first_ = true;
 };
 
-// spec §5.1 (v5): reads the range-coded bytes [data, data + size) as 32-bit big-endian words, zeros past the end,
-// and the direct bits from their own stream.
-class RangeDecoder {
+// spec §5.1: reads the range-coded bytes [data, data + size) as 32-bit big-endian words, zeros past the end, and
+// the direct bits from their own stream. Version 5 (RawBitReader): the range-coded part alone, the raw part after
+// it. Version 6 (BackwardRawBitReader): the whole body, whose raw part the reader reads from its end; the range
+// decoder may read into it, and finished_cleanly() works out where the range-coded part ended.
+template <class Raw>
+class BasicRangeDecoder {
  public:
-  RangeDecoder(const std::uint8_t* data, std::size_t size, RawBitReader raw) : data_(data), size_(size), raw_(raw) {
+  BasicRangeDecoder(const std::uint8_t* data, std::size_t size, Raw raw) : data_(data), size_(size), raw_(raw) {
     code_ = std::uint64_t{next_word()} << 32;
     code_ |= next_word();
   }
@@ -251,19 +281,37 @@ class RangeDecoder {
     return bit ? 1u : 0u;
   }
   [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) { return raw_.get(n_bits); }
-  // spec §4 step 7 (v5): every raw byte read and its padding zero; the range-coded bytes end in a non-zero byte
-  // (or are none); and the stream's value is the canonical end of spec §5.1. With W the last 8 bytes read (zeros
-  // past the end) and t its trailing zero bits, the value V is an odd multiple of 2^t in [low, low + range), where
-  // code = V - low; it is the one with the most trailing zeros iff neither V - 2^t nor V + 2^t is in the range:
-  // code < 2^t and range - code <= 2^t.
+  // spec §4 step 7.
   bool finished_cleanly() const {
-    if (raw_.overrun() || !raw_.consumed_exactly() || code_ >= range_) return false;
-    if (size_ > 0 && data_[size_ - 1] == 0) return false;
-    std::uint64_t w = 0;
+    if (raw_.overrun() || code_ >= range_) return false;
+    std::uint64_t w = 0;  // the last 8 bytes read, zeros past the end
     for (std::size_t i = pos_ - 8; i < pos_; ++i) w = (w << 8) | (i < size_ ? data_[i] : 0u);
-    if (w == 0) return true;
-    const std::uint64_t half = std::uint64_t{1} << std::countr_zero(w);
-    return code_ < half && range_ - code_ <= half;
+    if constexpr (std::is_same_v<Raw, RawBitReader>) {
+      // Version 5: every raw byte read and its padding zero; the range-coded bytes end in a non-zero byte (or are
+      // none); and the stream's value is the canonical end. With t the trailing zero bits of w, the value V is an
+      // odd multiple of 2^t in [low, low + range), where code = V - low; it is the one with the most trailing zeros
+      // iff neither V - 2^t nor V + 2^t is in the range: code < 2^t and range - code <= 2^t.
+      if (!raw_.consumed_exactly()) return false;
+      if (size_ > 0 && data_[size_ - 1] == 0) return false;
+      if (w == 0) return true;
+      const std::uint64_t half = std::uint64_t{1} << std::countr_zero(w);
+      return code_ < half && range_ - code_ <= half;
+    } else {
+      // Version 6: the range-coded part is R = pos - 8 + m bytes, m the fewest of 1..8 for which the block of 2^s
+      // values (s = 64 - 8 m) that w's first m bytes begin lies inside the final interval: relative to low, it
+      // starts at off = code - (w mod 2^s). The encoder took the first such block (off < 2^s), and the raw part
+      // fills the rest of the body exactly, its padding zero.
+      for (unsigned m = 1; m <= 8; ++m) {
+        const unsigned sh = 64 - 8 * m;
+        const std::uint64_t block = std::uint64_t{1} << sh;  // sh <= 56
+        const std::uint64_t below = w & (block - 1);
+        if (below > code_ || range_ < block || code_ - below > range_ - block) continue;
+        const std::size_t range_bytes = pos_ - 8 + m;
+        return code_ - below < block && range_bytes <= size_ && raw_.bytes_used() == size_ - range_bytes &&
+               raw_.padding_is_zero();
+      }
+      return false;
+    }
   }
   bool overrun() const { return raw_.overrun(); }
 
@@ -286,8 +334,10 @@ class RangeDecoder {
   std::size_t pos_ = 0;
   std::uint64_t code_ = 0;
   std::uint64_t range_ = ~std::uint64_t{0};
-  RawBitReader raw_;
+  Raw raw_;
 };
+using RangeDecoderV5 = BasicRangeDecoder<RawBitReader>;
+using RangeDecoder = BasicRangeDecoder<BackwardRawBitReader>;  // version 6
 
 // Versions 3 and 4 (spec §9): reads from [data, data + size); bytes past the end are an error (overrun()), never a
 // memory read. Direct bits are range-coded.

@@ -206,26 +206,47 @@ struct ModelBitCounter {
   void encode_bit(std::uint16_t& p, unsigned bit) { ++counts[static_cast<std::size_t>(&p - base)][bit != 0]; }
   void encode_direct(std::uint64_t, unsigned) {}
 };
+// direct_bits' coder: counts the direct bits only.
+struct DirectBitCounter {
+  std::size_t bits = 0;
+  void encode_bit(std::uint16_t&, unsigned) {}
+  void encode_direct(std::uint64_t, unsigned n_bits) { bits += n_bits; }
+};
 
 }  // namespace
 
+namespace {
+// spec §3 (version 6): the header byte's weight code of a reference with weight w (kWeightByteCode: a weight byte).
+unsigned weight_code(unsigned w) {
+  for (unsigned c = 1; c < kWeightByteCode; ++c)
+    if (kCodedWeights[c] == w) return c;
+  return kWeightByteCode;
+}
+}  // namespace
+
 void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out) {
-  out.push_back(static_cast<std::uint8_t>(s.bound_shift));
-  out.push_back(static_cast<std::uint8_t>(s.step_code));
-  // spec §3.1: reference field, LEB128 of 0 (none) or channel + 1, then the weight byte.
-  put_leb128(out, s.reference == kNoReference ? 0 : std::uint64_t{s.reference} + 1);
-  if (s.reference != kNoReference) out.push_back(static_cast<std::uint8_t>(s.weight));
+  // spec §3: the header byte, bound_shift and step_code unless they are 0 and the default, the reference channel
+  // (LEB128) and, when its weight has no code, the weight byte.
+  const bool explicit_step = s.bound_shift != 0 || s.step_code != kDefaultStepCode;
+  const unsigned wc = s.reference == kNoReference ? 0 : weight_code(s.weight);
+  out.push_back(static_cast<std::uint8_t>((explicit_step ? kHeaderExplicitStep : 0) | wc));
+  if (explicit_step) {
+    out.push_back(static_cast<std::uint8_t>(s.bound_shift));
+    out.push_back(static_cast<std::uint8_t>(s.step_code));
+  }
+  if (s.reference != kNoReference) put_leb128(out, s.reference);
+  if (wc == kWeightByteCode) out.push_back(static_cast<std::uint8_t>(s.weight));
   (void)n;
   Models m;
   m.reset();
   RangeEncoder rc;
   code_symbols(s, m, rc);
-  // spec §3.2: LEB128 of the range-coded part's length, the range-coded part, the raw part.
+  // spec §3.2: the range-coded part, then the raw part's bytes from its last to its first (the decoder reads the
+  // raw part backwards from the segment's end).
   const std::vector<std::uint8_t>& range_part = rc.finish();
   const std::vector<std::uint8_t>& raw_part = rc.raw();
-  put_leb128(out, range_part.size());
   out.insert(out.end(), range_part.begin(), range_part.end());
-  out.insert(out.end(), raw_part.begin(), raw_part.end());
+  out.insert(out.end(), raw_part.rbegin(), raw_part.rend());
 }
 
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts) {
@@ -234,6 +255,14 @@ void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::arr
   m.reset();
   ModelBitCounter c{reinterpret_cast<const std::uint16_t*>(&m), counts};
   code_symbols(s, m, c);
+}
+
+std::size_t direct_bits(const SegmentSymbols& s) {
+  Models m;
+  m.reset();
+  DirectBitCounter c;
+  code_symbols(s, m, c);
+  return c.bits;
 }
 
 namespace {
@@ -335,6 +364,47 @@ Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m) {
 
 }  // namespace
 
+namespace {
+
+// spec §3 and §3.2 (version 6): the header byte, its optional fields, then the body: the range-coded part from its
+// start, the raw part from its end.
+Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s) {
+  const std::uint8_t h = bytes[0];
+  if ((h & kHeaderReserved) != 0) return verification_error("mocarc-dct segment: reserved header bits are set");
+  const unsigned wc = h & kHeaderWeightMask;
+  if (wc > kWeightByteCode) return verification_error("mocarc-dct segment: weight code 7 is reserved");
+  std::size_t pos = 1;
+  s.bound_shift = 0;
+  s.step_code = kDefaultStepCode;
+  if ((h & kHeaderExplicitStep) != 0) {
+    if (bytes.size() < 3) return verification_error("mocarc-dct segment is shorter than its header");
+    s.bound_shift = bytes[1];
+    s.step_code = bytes[2];
+    pos = 3;
+  }
+  s.reference = kNoReference;
+  s.weight = kWeightOne;
+  if (wc != 0) {
+    std::string what;
+    const std::optional<std::uint64_t> r = get_leb128(bytes, pos, what);
+    if (!r) return verification_error("mocarc-dct segment: reference channel " + what);
+    s.reference = static_cast<std::size_t>(*r);
+    if (wc == kWeightByteCode) {
+      if (pos >= bytes.size() || bytes[pos] == 0) return verification_error("mocarc-dct segment: prediction weight is 0 or missing");
+      s.weight = bytes[pos++];
+    } else {
+      s.weight = kCodedWeights[wc];
+    }
+  }
+  if (pos >= bytes.size()) return verification_error("mocarc-dct segment has no body");
+  const std::span<const std::uint8_t> body = bytes.subspan(pos);
+  Models m;
+  m.reset();
+  return read_body<ContextsV4>(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
+}
+
+}  // namespace
+
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
                     std::int64_t version) {
   all_gap = false;
@@ -347,11 +417,12 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     all_gap = true;
     return {};
   }
-  // spec §3: at least 4 bytes in version 5 (an empty range-coded part reads as zeros), 7 before.
+  if (version >= 6) return read_segment_v6(bytes, n, s);
+  // spec §9: at least 4 bytes in version 5 (an empty range-coded part reads as zeros), 7 before.
   if (bytes.size() < (version >= 5 ? 4u : 7u)) return verification_error("mocarc-dct segment is shorter than its header");
   s.bound_shift = bytes[0];
   s.step_code = bytes[1];
-  // spec §3.1: reference field (LEB128), then the weight if there is one.
+  // spec §9: reference field (LEB128 of 0 or the channel + 1), then the weight if there is one.
   std::size_t pos = 2;
   std::string what;
   const std::optional<std::uint64_t> field = get_leb128(bytes, pos, what);
@@ -364,7 +435,7 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     s.weight = bytes[pos++];
   }
   if (version >= 5) {
-    // spec §3.2: LEB128 of the range-coded part's length, the range-coded part, then the raw part.
+    // spec §9 (version 5): LEB128 of the range-coded part's length, the range-coded part, then the raw part.
     const std::optional<std::uint64_t> length = get_leb128(bytes, pos, what);
     if (!length) return verification_error("mocarc-dct segment: length of the range-coded part " + what);
     const std::uint64_t range_len = *length;
@@ -372,8 +443,8 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     const std::size_t raw_at = pos + static_cast<std::size_t>(range_len);
     Models m;
     m.reset();
-    return read_body<ContextsV4>(RangeDecoder(bytes.data() + pos, static_cast<std::size_t>(range_len),
-                                              RawBitReader(bytes.data() + raw_at, bytes.size() - raw_at)),
+    return read_body<ContextsV4>(RangeDecoderV5(bytes.data() + pos, static_cast<std::size_t>(range_len),
+                                                RawBitReader(bytes.data() + raw_at, bytes.size() - raw_at)),
                                  n, s, m);
   }
   if (bytes.size() < pos + 4) return verification_error("mocarc-dct segment is shorter than its header");
