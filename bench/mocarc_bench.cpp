@@ -89,14 +89,11 @@ Coded run_scheme(const Scheme& s, const ChannelSet& cs, double bound, double& en
     return out;
   }
   for (const auto& seg : enc->segments) out.bytes += seg.size();
+  out.decoded.assign(cs.x.size(), 0.0);  // every method decodes into an output made before its clock starts
   t0 = Clock::now();
-  auto dec = decode_all(s, *enc, g_threads);
+  const Status dec = decode_all(s, *enc, out.decoded, g_threads);
   dec_s = seconds_since(t0);
-  if (!dec) {
-    out.error = dec.error().message;
-    return out;
-  }
-  out.decoded = std::move(*dec);
+  if (!dec) out.error = dec.error().message;
   return out;
 }
 
@@ -136,14 +133,14 @@ Coded run_second_order(const ChannelSet& cs, double bound, double& enc_s, double
     return out;
   }
   out.bytes = zn;
-  t0 = Clock::now();
   std::vector<std::int32_t> back(q.size());
+  out.decoded.assign(q.size(), 0.0);
+  t0 = Clock::now();
   const std::size_t dn = ZSTD_decompress(back.data(), back.size() * 4, z.data(), zn);
   if (ZSTD_isError(dn) || dn != back.size() * 4) {
     out.error = "zstd decompress failed";
     return out;
   }
-  out.decoded.resize(q.size());
   for (std::size_t c = 0; c < cs.n_channels; ++c) {
     double r1 = 0, r2 = 0;
     for (std::size_t f = 0; f < nf; ++f) {
@@ -228,14 +225,15 @@ Coded run_zstd_float32(const ChannelSet& cs, double, double& enc_s, double& dec_
     return out;
   }
   out.bytes = zn;
-  t0 = Clock::now();
   std::vector<float> back(f.size());
+  out.decoded.assign(f.size(), 0.0);
+  t0 = Clock::now();
   const std::size_t dn = ZSTD_decompress(back.data(), back.size() * 4, z.data(), zn);
   if (ZSTD_isError(dn)) {
     out.error = "zstd decompress failed";
     return out;
   }
-  out.decoded.assign(back.begin(), back.end());
+  std::copy(back.begin(), back.end(), out.decoded.begin());
   dec_s = seconds_since(t0);
   return out;
 }

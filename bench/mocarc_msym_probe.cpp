@@ -1,6 +1,7 @@
 // mocarc_msym_probe: an experiment, not a codec of mocarc. Measures what a multi-symbol adaptive range coder
 // would give mocarc-dct's segments instead of its binary coder (spec/CODEC-mocarc-dct.md §5; "v4" below is the
-// bitstream mocarc writes, v5 since 2026-12-15, whose symbols are v4's):
+// bitstream mocarc writes, v6 since 2026-12-15's seventh session, whose symbols are v4's; the probe's segments get
+// v6's header and, unlike v6, the length of one of their two streams):
 // the same symbols (the real encoder's coefficients and corrections, parsed back from its segments), the same
 // context choices where they apply, coded as 16-ary symbols with adaptive cumulative frequencies and raw bits in
 // a separate bit stream. Prints per bound: bytes of v4 and of the probe's coding, and the time of the entropy
@@ -422,14 +423,17 @@ void decode_segment(Src& in, SegmentSymbols& s) {
   }
 }
 
+// spec §3 (v6): the header byte, the step fields unless they are the default, the reference channel (LEB128) and a
+// weight byte for a weight without a code.
 std::size_t header_bytes(const SegmentSymbols& s) {
-  std::size_t h = 2;
-  std::uint64_t u = s.reference == kNoReference ? 0 : std::uint64_t{s.reference} + 1;
-  do {
+  std::size_t h = 1 + (s.bound_shift != 0 || s.step_code != kDefaultStepCode ? 2 : 0);
+  if (s.reference == kNoReference) return h;
+  for (std::uint64_t u = s.reference;; u >>= 7) {
     ++h;
-    u >>= 7;
-  } while (u != 0);
-  return h + (s.reference != kNoReference ? 1 : 0);
+    if (u < 0x80) break;
+  }
+  const bool coded = std::find(std::begin(kCodedWeights) + 1, std::end(kCodedWeights), s.weight) != std::end(kCodedWeights);
+  return h + (coded ? 0 : 1);
 }
 
 struct Seg {

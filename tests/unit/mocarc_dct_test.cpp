@@ -190,6 +190,28 @@ TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
   EXPECT_GT(predicted, 0u);  // the test channels are similar enough that some segments are predicted
 }
 
+// decode_all into a caller's buffer writes every value (gaps, an all-gap channel, a short last block whose
+// transform is longer than its frames): the same values as the decode that allocates, none of the NaNs left.
+TEST(MocarcDct, DecodeIntoABufferWritesEveryValue) {
+  ChannelSet cs = make_channels(4771, 6, 0.2, 0.05, 3);
+  for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[4 * cs.n_frames + f] = 0;
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok());
+  for (unsigned threads : {1u, 2u}) {
+    std::vector<double> into(cs.x.size(), std::nan(""));
+    ASSERT_TRUE(decode_all(dct_scheme(), *enc, into, threads).ok());
+    for (std::size_t i = 0; i < into.size(); ++i) ASSERT_EQ(into[i], (*dec)[i]) << i;
+  }
+  std::vector<double> small(cs.x.size() - 1);
+  auto st = decode_all(dct_scheme(), *enc, small);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.error().kind, ErrorKind::usage);
+}
+
 TEST(MocarcDct, DamagedSegmentsAreErrors) {
   const ChannelSet cs = make_channels(3000, 3, 0.2, 0.0, 9);
   EncodeOptions o;

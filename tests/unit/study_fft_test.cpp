@@ -173,6 +173,12 @@ TEST(StudyFft, GapsAreExcludedAndAllGapChannelStoresNothing) {
   auto dec = decode_all(scheme(), *set);
   ASSERT_TRUE(dec.ok());
   for (std::size_t f = 0; f < cs.n_frames; ++f) ASSERT_EQ((*dec)[2 * cs.n_frames + f], 0.0);
+  // Into a caller's buffer: every value written (none of the NaNs it held survives), the same values.
+  std::vector<double> into(cs.x.size(), std::nan(""));
+  ASSERT_TRUE(decode_all(scheme(), *set, into).ok());
+  for (std::size_t i = 0; i < into.size(); ++i) ASSERT_EQ(into[i], (*dec)[i]) << i;
+  std::vector<double> small(cs.x.size() - 1);
+  EXPECT_FALSE(decode_all(scheme(), *set, small).ok());
 
   // The same channels with only channel 2 removed keep the same count: channel 2 contributed nothing.
   ChannelSet two = cs;

@@ -127,6 +127,9 @@ inline constexpr std::string_view kStudyScheme = "study-fft";
 // Decodes every channel of an in-memory encoded set (used by the encoders to measure what they made), on
 // `threads` threads.
 Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& set, unsigned threads = 1);
+// The same into the caller's buffer (channel-major, n_channels * n_frames values; a smaller one is a usage error):
+// no allocation, and no zero-filling of values the decoder writes anyway.
+Status decode_all(const Scheme& scheme, const EncodedSet& set, std::span<double> out, unsigned threads = 1);
 
 // scheme.decode(layout, fetch, req, out) split over `threads` threads: the request is cut into parts of one
 // axis (channel % 3, the channels a mocarc-dct reference can come from) and one block each, decoded

@@ -49,6 +49,12 @@ void store_channels(Recording& rec, std::span<const double> decoded) {
 }
 
 Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& set, unsigned threads) {
+  std::vector<double> out(set.layout.n_channels * set.layout.n_frames);
+  MOCARC_TRY(decode_all(scheme, set, out, threads));
+  return out;
+}
+
+Status decode_all(const Scheme& scheme, const EncodedSet& set, std::span<double> out, unsigned threads) {
   const EncodedLayout& L = set.layout;
   SegmentFetcher fetch = [&](std::size_t c, std::size_t b) -> Result<std::vector<std::uint8_t>> {
     if (c >= L.n_channels || b >= L.n_blocks) return verification_error("segment index out of range");
@@ -59,9 +65,7 @@ Result<std::vector<double>> decode_all(const Scheme& scheme, const EncodedSet& s
   for (std::size_t c = 0; c < L.n_channels; ++c) req.channels[c] = c;
   req.frame_begin = 0;
   req.frame_end = L.n_frames;
-  std::vector<double> out(L.n_channels * L.n_frames);
-  MOCARC_TRY(decode_parallel(scheme, L, fetch, req, out, threads));
-  return out;
+  return decode_parallel(scheme, L, fetch, req, out, threads);
 }
 
 Status decode_parallel(const Scheme& scheme, const EncodedLayout& L, const SegmentFetcher& fetch,
