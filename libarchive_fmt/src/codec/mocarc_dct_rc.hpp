@@ -4,8 +4,9 @@
 // (equiprobable) bits go to a raw bit stream of their own (RawBitWriter, RawBitReader), off the coder's dependency
 // chain. Version 5 puts the raw part after the range-coded part, whose length precedes both; version 6 reads the
 // raw part backwards from the segment's end and needs no length: the range-coded part ends on a byte-aligned
-// interval, so that the decoder may read the raw bytes beyond it and still find where it ended (spec §5.1). Versions 3 and 4 (RangeDecoderV4, decode only): LZMA's coder (11-bit probabilities, 32-bit range, byte
-// renormalisation, carries through a cached byte) without its always-zero first byte. Both adapt by kAdaptShift.
+// interval, so that the decoder may read the raw bytes beyond it and still find where it ended (spec §5.1).
+// Versions 3 and 4 (RangeDecoderV4, decode only): LZMA's coder (11-bit probabilities, 32-bit range, byte
+// renormalisation, carries through a cached byte) without its always-zero first byte. All adapt by kAdaptShift.
 // Written by hand because no Debian library exposes a bit-level adaptive coder with a specifiable bitstream
 // (liblzma's range coder is internal to its LZMA2 format).
 #pragma once
