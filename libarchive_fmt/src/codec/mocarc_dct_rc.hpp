@@ -191,8 +191,8 @@ class RangeEncoder {
   }
   // Equiprobable bits, most significant first, into the raw stream (spec §5.3).
   [[gnu::always_inline]] void encode_direct(std::uint64_t value, unsigned n_bits) { raw_.put(value, n_bits); }
-  // Ends the stream (spec §5.1, version 6): with m the fewest bytes, 1 <= m <= 8, and s = 64 - 8 m, such that the
-  // first multiple V of 2^s at or above low has [V, V + 2^s) inside [low, low + range), the stream ends on V's first
+  // Ends the stream (spec §5.1, version 6): with m the fewest bytes, 1 <= m <= 8, and z = 64 - 8 m, such that the
+  // first multiple V of 2^z at or above low has [V, V + 2^z) inside [low, low + range), the stream ends on V's first
   // m bytes of the window: whatever bytes follow them, the decoder's value stays in the final interval. Since
   // range >= 2^32, m <= 5 (an interval of 2^32 holds an aligned 2^24-block), so V's lowest word is not 0xFFFFFFFF
   // and the three word shifts write everything. Returns the range-coded part; raw() is the raw part, its last byte
@@ -298,13 +298,13 @@ class BasicRangeDecoder {
       const std::uint64_t half = std::uint64_t{1} << std::countr_zero(w);
       return code_ < half && range_ - code_ <= half;
     } else {
-      // Version 6: the range-coded part is R = pos - 8 + m bytes, m the fewest of 1..8 for which the block of 2^s
-      // values (s = 64 - 8 m) that w's first m bytes begin lies inside the final interval: relative to low, it
-      // starts at off = code - (w mod 2^s). The encoder took the first such block (off < 2^s), and the raw part
+      // Version 6: the range-coded part is R = pos - 8 + m bytes, m the fewest of 1..8 for which the block of 2^z
+      // values (z = 64 - 8 m) that w's first m bytes begin lies inside the final interval: relative to low, it
+      // starts at off = code - (w mod 2^z). The encoder took the first such block (off < 2^z), and the raw part
       // fills the rest of the body exactly, its padding zero.
       for (unsigned m = 1; m <= 8; ++m) {
-        const unsigned sh = 64 - 8 * m;
-        const std::uint64_t block = std::uint64_t{1} << sh;  // sh <= 56
+        const unsigned z = 64 - 8 * m;
+        const std::uint64_t block = std::uint64_t{1} << z;  // z <= 56
         const std::uint64_t below = w & (block - 1);
         if (below > code_ || range_ < block || code_ - below > range_ - block) continue;
         const std::size_t range_bytes = pos_ - 8 + m;
