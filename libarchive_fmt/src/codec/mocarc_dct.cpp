@@ -9,6 +9,7 @@
 #include <numeric>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <future>
 #include <thread>
@@ -85,26 +86,38 @@ double correction_bits_exact(double z) {
   const double p = std::max(std::erfc(z), 1e-9);
   return p * (kCorrBitsFixed + kCorrBitsPerLog * -std::log2(p) + 2.0 * std::max(0.0, -std::log2(2.0 * std::sqrt(2.0) * z)));
 }
-// The same through a table in z (linear interpolation, steps of 1/512; beyond z = 4.5, erfc(z) < 1e-9 and the
-// value is constant): erfc and two log2 per tried cutoff were a fifth of the encoder's instructions (callgrind,
-// choreonet/14 at 0.5 mm). The interpolation moves the estimate by at most 1e-6 bits per frame for z >= 0.36
-// (var <= 3.9 bound^2) and 0.005 near z = 1/64, where a block's estimate is thousands of bits (measured on a
-// 4e-5 grid of z); the choices on the nine dance files came out the same.
-constexpr double kZStepInv = 512.0, kZMax = 4.5, kZMin = 1.0 / 64;
-double correction_bits_per_frame(double var, double bound) {
+// The same as a function of the variance relative to the bound, r = var / bound^2 (z = 1 / sqrt(2 r)), through a
+// table on r's octaves, 64 steps each, indexed by the bits of the double and linearly interpolated: erfc and two
+// log2 per tried cutoff were a fifth of the encoder's instructions (callgrind, choreonet/14 at 0.5 mm), and a table
+// in z still needed a square root and a division per cutoff on the search's path. The interpolation is within
+// 5e-5 bits per frame of correction_bits_exact everywhere (a Python check on a 0.07 % grid of r; the earlier
+// table in z was within 0.005). Below r = 2^-6 (z > 5.6) erfc(z) < 1e-9 and the value is constant; above 2^11
+// (z < 1/64, thousands of bits per block) it is computed. Against the table in z, timed in one process with a
+// switch between the two (nine dance files, best of eight): encode 78.9 -> 82.3, 80.8 -> 86.2, 82.3 -> 86.3,
+// 77.7 -> 82.8 MB/s at 0.5 mm, 128.3 -> 134.2, 130.2 -> 135.2, 129.9 -> 133.3 at 1.0 mm, 53.7 -> 54.4 at 0.1 mm;
+// codec bytes 1239318 / 575209 / 394503 -> 1239318 / 575218 / 394503.
+constexpr int kROctaveLo = -6, kROctaveHi = 11;
+constexpr std::size_t kRSteps = 64;   // per octave: the top 6 bits of the mantissa
+constexpr unsigned kRFracBits = 46;   // the mantissa's bits below them
+constexpr double kZMax = 4.5;         // erfc(z) < 1e-9 beyond
+constexpr double kRLo = 0x1p-6, kRHi = 0x1p11, kRFracScale = 0x1p-46;  // 2^kROctaveLo, 2^kROctaveHi, 2^-kRFracBits
+double correction_bits_per_frame(double r) {
   static const std::vector<double> table = [] {
-    std::vector<double> t(static_cast<std::size_t>(kZMax * kZStepInv) + 2);
-    for (std::size_t i = 0; i < t.size(); ++i) t[i] = correction_bits_exact(static_cast<double>(i) / kZStepInv);
+    std::vector<double> t(static_cast<std::size_t>(kROctaveHi - kROctaveLo) * kRSteps + 1);
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      const double at = std::ldexp(1.0 + static_cast<double>(i % kRSteps) / kRSteps, kROctaveLo + static_cast<int>(i / kRSteps));
+      t[i] = correction_bits_exact(1.0 / std::sqrt(2.0 * at));
+    }
     return t;
   }();
   static const double beyond = correction_bits_exact(kZMax + 1.0);
-  if (!(var > 0)) return beyond;
-  const double z = bound / std::sqrt(2.0 * var);
-  if (z >= kZMax) return beyond;
-  if (z < kZMin) return correction_bits_exact(z);
-  const double u = z * kZStepInv;
-  const std::size_t i = static_cast<std::size_t>(u);
-  const double f = u - static_cast<double>(i);
+  if (!(r >= kRLo)) return beyond;  // also r = 0 and NaN
+  if (r >= kRHi) return correction_bits_exact(1.0 / std::sqrt(2.0 * r));
+  std::uint64_t u;
+  std::memcpy(&u, &r, sizeof u);  // r = 2^e (1 + m / 2^52), e in [kROctaveLo, kROctaveHi)
+  const int e = static_cast<int>(u >> 52) - 1023;
+  const std::size_t i = static_cast<std::size_t>(e - kROctaveLo) * kRSteps + ((u >> kRFracBits) & (kRSteps - 1));
+  const double f = static_cast<double>(u & ((std::uint64_t{1} << kRFracBits) - 1)) * kRFracScale;
   return table[i] + f * (table[i + 1] - table[i]);
 }
 
@@ -154,12 +167,12 @@ Cutoff choose_cutoff(const Spectrum& sp, std::size_t L, double step, double boun
                      double limit = std::numeric_limits<double>::infinity()) {
   const auto& table = coefficient_bits_table();
   Cutoff best{L, limit};
-  const double nn = static_cast<double>(n), inv_n = 1.0 / static_cast<double>(N);
+  const double nn = static_cast<double>(n), inv_n_bound2 = 1.0 / (static_cast<double>(N) * bound * bound);
   const std::size_t H = std::min(sp.head_size(), L);
   double bits = 0, qerr = 0;  // below K
   for (std::size_t K = 0;;) {
     if (bits >= best.bits) break;
-    const double cost = bits + nn * correction_bits_per_frame((qerr + sp.energy(K)) * inv_n, bound);
+    const double cost = bits + nn * correction_bits_per_frame((qerr + sp.energy(K)) * inv_n_bound2);
     if (cost < best.bits) best = {K, cost};
     if (K == L) break;
     const std::size_t next = std::min(K + (K < 64 ? 4 : 16), L);
