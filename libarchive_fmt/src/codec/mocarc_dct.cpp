@@ -218,6 +218,25 @@ void fill_gaps(std::span<double> x, std::span<const std::uint8_t> valid) {
   }
 }
 
+// tail[k] = end + the sum of v[i]^2 for k <= i < n (tail has n values), four at a time, so that the chain of
+// dependent additions is a quarter as long (each four's partial sums are off it). Against one at a time, timed in
+// one process with a switch (nine dance files, best of eight): encode 105.1 -> 106.3 and 102.0 -> 104.3 MB/s at
+// 0.5 mm, 130.8 -> 133.7 and 88.3 -> 88.4 at 1.0 mm, 67.1 -> 67.7 at 0.1 mm; the same codec bytes (the sums differ
+// in their last bits only).
+void suffix_energies(const double* v, std::size_t n, double end, double* tail) {
+  double t = end;
+  std::size_t k = n;
+  for (; k >= 4; k -= 4) {
+    const double a = v[k - 1] * v[k - 1], b = v[k - 2] * v[k - 2], c = v[k - 3] * v[k - 3], d = v[k - 4] * v[k - 4];
+    const double ab = a + b, abc = ab + c;
+    tail[k - 1] = t + a;
+    tail[k - 2] = t + ab;
+    tail[k - 3] = t + abc;
+    t = tail[k - 4] = t + (abc + d);
+  }
+  for (; k-- > 0;) tail[k] = t = t + v[k] * v[k];
+}
+
 struct ChannelPlan {
   unsigned bound_shift = 0;
   unsigned step_code = kStepCodeDefault;
@@ -261,7 +280,7 @@ void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, 
   for (std::size_t k = 0; k < N; ++k) d.q[k] = quantize(d.coef[k] * inv_step, k == 0);
   d.tail.resize(N + 1);
   d.tail[N] = 0.0;
-  for (std::size_t k = N; k-- > 0;) d.tail[k] = d.tail[k + 1] + d.coef[k] * d.coef[k];
+  suffix_energies(d.coef.data(), N, 0.0, d.tail.data());
   d.direct = choose_cutoff(Spectrum{{}, d.coef, {}, d.q, {}, d.tail}, N, step, bound, n, N);
   std::size_t K = 0;
   for (std::size_t k = 0; k < d.direct.k; ++k)
@@ -283,8 +302,7 @@ Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, un
     y[k] = j.coef[k] - predict_coefficient_double(q_ref[k], weight) * j.step;
     dq[k] = quantize(y[k] * inv_step, k == 0, kResidualDeadzone);
   }
-  double t = j.tail[Kr];
-  for (std::size_t k = Kr; k-- > 0;) y_tail[k] = t = t + y[k] * y[k];
+  suffix_energies(y.data(), Kr, j.tail[Kr], y_tail.data());
   return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
 }
 
