@@ -100,7 +100,9 @@ constexpr int kROctaveLo = -6, kROctaveHi = 11;
 constexpr std::size_t kRSteps = 64;   // per octave: the top 6 bits of the mantissa
 constexpr unsigned kRFracBits = 46;   // the mantissa's bits below them
 constexpr double kZMax = 4.5;         // erfc(z) < 1e-9 beyond
-constexpr double kRLo = 0x1p-6, kRHi = 0x1p11, kRFracScale = 0x1p-46;  // 2^kROctaveLo, 2^kROctaveHi, 2^-kRFracBits
+constexpr double kRLo = 1.0 / static_cast<double>(std::uint64_t{1} << -kROctaveLo);       // 2^kROctaveLo
+constexpr double kRHi = static_cast<double>(std::uint64_t{1} << kROctaveHi);               // 2^kROctaveHi
+constexpr double kRFracScale = 1.0 / static_cast<double>(std::uint64_t{1} << kRFracBits);  // 2^-kRFracBits
 double correction_bits_per_frame(double r) {
   static const std::vector<double> table = [] {
     std::vector<double> t(static_cast<std::size_t>(kROctaveHi - kROctaveLo) * kRSteps + 1);
