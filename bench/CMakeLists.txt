@@ -15,7 +15,3 @@ target_link_libraries(mocarc_msym_probe PRIVATE mocarc::archive_fmt mocarc_deps 
 add_executable(mocarc_context_probe mocarc_context_probe.cpp)
 target_include_directories(mocarc_context_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
 target_link_libraries(mocarc_context_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)
-# mocarc_refs_probe: an experiment: what a second reference per segment would save (bench/README.md).
-add_executable(mocarc_refs_probe mocarc_refs_probe.cpp)
-target_include_directories(mocarc_refs_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
-target_link_libraries(mocarc_refs_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)

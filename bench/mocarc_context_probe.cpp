@@ -248,27 +248,13 @@ int main(int argc, char** argv) {
       std::vector<std::vector<std::int64_t>> prev_q(L.n_channels);  // the previous block's final coefficients
       for (std::size_t b = 0; b < L.n_blocks; ++b) {
         const std::size_t n = std::min(L.block_frames, L.n_frames - b * L.block_frames);
-        std::vector<SegmentSymbols> sym(L.n_channels);
-        std::vector<char> gap(L.n_channels, 0);
-        for (std::size_t c = 0; c < L.n_channels; ++c) {
-          bool all_gap = false;
-          if (!read_segment(enc->segments[c * L.n_blocks + b], n, sym[c], all_gap)) return 1;
-          gap[c] = all_gap;
-        }
-        // Final coefficients q of every channel (references resolved, spec §3.1).
-        std::vector<std::vector<std::int64_t>> q(L.n_channels);
-        std::vector<char> done(L.n_channels, 0);
-        auto resolve = [&](auto& self, std::size_t c) -> void {
-          if (done[c]) return;
-          std::span<const std::int64_t> ref;
-          if (!gap[c] && sym[c].reference != kNoReference) {
-            self(self, sym[c].reference);
-            ref = q[sym[c].reference];
-          }
-          if (!gap[c] && !segment_coefficients(sym[c], ref, q[c])) std::abort();
-          done[c] = 1;
-        };
-        for (std::size_t c = 0; c < L.n_channels; ++c) resolve(resolve, c);
+        // Every segment's symbols and final coefficients q (references resolved, spec §3.1).
+        std::vector<SegmentSymbols> sym;
+        std::vector<char> gap;
+        std::vector<std::vector<std::int64_t>> q;
+        if (!read_block_segments([&](std::size_t c) { return std::span<const std::uint8_t>(enc->segments[c * L.n_blocks + b]); },
+                                 L.n_channels, n, kFormatVersion, sym, q, gap))
+          return 1;
         for (std::size_t c = 0; c < L.n_channels; ++c) {
           if (gap[c]) continue;
           Models mb;

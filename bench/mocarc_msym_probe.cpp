@@ -440,6 +440,8 @@ struct Seg {
   std::vector<std::uint8_t> v4;
   std::size_t n = 0;
   SegmentSymbols sym;
+  bool predicted = false;             // version 7: its correction models start from init (spec §5.2)
+  CorrectionModels init{};
   std::vector<std::uint8_t> rc, raw;  // the probe's two streams
 };
 
@@ -483,16 +485,26 @@ int main(int argc, char** argv) {
       if (!enc) return 1;
       const EncodedLayout& L = enc->layout;
       coords += cs.n_frames * cs.n_channels;
-      for (std::size_t c = 0; c < L.n_channels; ++c)
-        for (std::size_t b = 0; b < L.n_blocks; ++b) {
+      for (std::size_t b = 0; b < L.n_blocks; ++b) {
+        const std::size_t n = std::min(L.block_frames, L.n_frames - b * L.block_frames);
+        std::vector<SegmentSymbols> sym;
+        std::vector<std::vector<std::int64_t>> q;
+        std::vector<char> gap;
+        std::vector<CorrectionModels> models;
+        if (!read_block_segments([&](std::size_t c) { return std::span<const std::uint8_t>(enc->segments[c * L.n_blocks + b]); },
+                                 L.n_channels, n, kFormatVersion, sym, q, gap, &models))
+          return 1;
+        for (std::size_t c = 0; c < L.n_channels; ++c) {
+          if (gap[c]) continue;
           Seg g;
           g.v4 = enc->segments[c * L.n_blocks + b];
-          g.n = std::min(L.block_frames, L.n_frames - b * L.block_frames);
-          bool all_gap = false;
-          if (!read_segment(g.v4, g.n, g.sym, all_gap)) return 1;
-          if (all_gap) continue;
+          g.n = n;
+          g.sym = std::move(sym[c]);
+          g.predicted = g.sym.reference != kNoReference;
+          if (g.predicted) g.init = models[g.sym.reference];
           segs.push_back(std::move(g));
         }
+      }
     }
     // Pass 1: counts for the initial frequencies; pass 2: code.
     g_counts.assign(kLayout.total, std::vector<double>(kAlpha, 0.0));
@@ -545,7 +557,7 @@ int main(int argc, char** argv) {
       double t0 = now_s();
       bool all_gap = false;
       for (auto& g : segs)
-        if (!read_segment(g.v4, g.n, t, all_gap)) return 1;
+        if (!read_segment(g.v4, g.n, t, all_gap, kFormatVersion, g.predicted ? &g.init : nullptr)) return 1;
       best_v4 = std::min(best_v4, now_s() - t0);
       t0 = now_s();
       ProbeModels ms;

@@ -44,14 +44,19 @@ int main(int argc, char** argv) {
         return 1;
       }
       const EncodedLayout& L = enc->layout;
-      for (std::size_t c = 0; c < L.n_channels; ++c)
-        for (std::size_t b = 0; b < L.n_blocks; ++b) {
-          const std::size_t n = std::min(L.block_frames, L.n_frames - b * L.block_frames);
-          detail::dct::SegmentSymbols s;
-          bool all_gap = false;
-          if (!detail::dct::read_segment(enc->segments[c * L.n_blocks + b], n, s, all_gap)) return 1;
-          if (!all_gap) detail::dct::count_model_bits(s, n, counts);
-        }
+      for (std::size_t b = 0; b < L.n_blocks; ++b) {
+        const std::size_t n = std::min(L.block_frames, L.n_frames - b * L.block_frames);
+        std::vector<detail::dct::SegmentSymbols> s;
+        std::vector<std::vector<std::int64_t>> q;
+        std::vector<char> all_gap;
+        if (!detail::dct::read_block_segments(
+                [&](std::size_t c) { return std::span<const std::uint8_t>(enc->segments[c * L.n_blocks + b]); }, L.n_channels,
+                n, detail::dct::kFormatVersion, s, q, all_gap))
+          return 1;
+        // A predicted segment's correction models start from its reference's (spec §5.2), not from the table.
+        for (std::size_t c = 0; c < L.n_channels; ++c)
+          if (!all_gap[c]) detail::dct::count_model_bits(s[c], n, counts, s[c].reference == detail::dct::kNoReference);
+      }
     }
   }
   for (std::size_t i = 0; i < counts.size(); ++i) {

@@ -182,6 +182,7 @@ def main(argv):
               " and ".join(map(str, mocarc_dct.VERSIONS))), file=sys.stderr)
         return 3
     x = np.zeros((C, nf))
+    caches = [{} for _ in range(K)]  # per block: its segments resolved so far (each parsed once)
     for c in range(C):
         if scheme == "mocarc-dct":
             for b in range(K):
@@ -191,7 +192,7 @@ def main(argv):
                         raise ValueError("reference channel %d does not exist" % r)
                     return segment(r, b)
                 x[c, f0:f1] = mocarc_dct.decode_segment(segment(c, b), f1 - f0, float(params["bound"]), fetch, c,
-                                                            int(params["version"]))
+                                                            int(params["version"]), caches[b])
         elif scheme == "study-fft":
             p = dict(params, n_frames=nf, block_frames=L, n_blocks=K, n_channels=C)
             x[c] = study_fft.decode_channel(p, lambda b, c=c: segment(c, b))

@@ -12,8 +12,8 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 6  # spec §2: the codec parameter "version" mocarc writes
-VERSIONS = (3, 4, 5, 6)  # the versions this decoder reads (spec §9: versions 3, 4 and 5's archives stay readable)
+VERSION = 7  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4, 5, 6, 7)  # the versions this decoder reads (spec §9: versions 3 to 6's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
@@ -546,8 +546,60 @@ def _leb128(data, pos, what):
             return u, pos
 
 
-def parse_segment(data, n, version=VERSION):
-    """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block."""
+def parse_header(data, version=VERSION):
+    """spec §3 (versions 6 and 7): the header's fields and where the body starts, or None for an all-gap block."""
+    data = bytes(data)
+    if len(data) == 0:
+        raise ValueError("segment is empty")
+    if data[0] == ALL_GAP:
+        if len(data) != 1:
+            raise ValueError("all-gap segment has trailing bytes")
+        return None
+    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE, "reference": None, "weight": 1 << WEIGHT_SHIFT,
+           "reference2": None, "weight2": 0}
+    h, pos = data[0], 1
+    if h & (0x70 if version >= 7 else 0x78):
+        raise ValueError("reserved header bits are set")
+    wc = h & 7
+    if wc == 7:
+        raise ValueError("weight code 7 is reserved")
+    if h & 0x80:
+        if len(data) < 3:
+            raise ValueError("segment is shorter than its header")
+        seg["bound_shift"], seg["step_code"], pos = data[1], data[2], 3
+    if wc != 0:
+        seg["reference"], pos = _leb128(data, pos, "reference channel")   # spec §3.1
+        if wc == 6:
+            if pos >= len(data) or data[pos] == 0:
+                raise ValueError("prediction weight is 0 or missing")
+            seg["weight"], pos = data[pos], pos + 1
+        else:
+            seg["weight"] = CODED_WEIGHTS[wc]
+    if h & 0x08:                                                          # version 7: a second reference
+        if wc == 0:
+            raise ValueError("a second reference without a first")
+        seg["reference2"], pos = _leb128(data, pos, "second reference channel")
+        if seg["reference2"] == seg["reference"]:
+            raise ValueError("both references are the same channel")
+        if pos >= len(data) or data[pos] == 0:
+            raise ValueError("second prediction weight is 0 or missing")
+        seg["weight2"], pos = data[pos] - 256 if data[pos] >= 128 else data[pos], pos + 1   # two's complement
+    if pos >= len(data):
+        raise ValueError("segment has no body")
+    seg["body_at"] = pos
+    return seg
+
+
+# spec §5.2 (version 7): the correction models, one run of the flat table, that a predicted segment starts
+# from its first reference's final values.
+CORRECTION_MODELS = slice(OFFSET["ncorr"], OFFSET["gap_run"] + GAMMA_LEN)
+
+
+def parse_segment(data, n, version=VERSION, init_corrections=None):
+    """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block.
+
+    init_corrections: version 7, a segment with a reference: its first reference's final correction models
+    (that segment's seg["corrections_models"])."""
     data = bytes(data)
     if len(data) == 0:
         raise ValueError("segment is empty")
@@ -557,29 +609,11 @@ def parse_segment(data, n, version=VERSION):
         return None
     if version not in VERSIONS:
         raise ValueError("bitstream version %r is not read by this decoder" % (version,))
-    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE, "reference": None, "weight": 1 << WEIGHT_SHIFT}
+    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE, "reference": None, "weight": 1 << WEIGHT_SHIFT,
+           "reference2": None, "weight2": 0}
     if version >= 6:                                                      # spec §3
-        h, pos = data[0], 1
-        if h & 0x78:
-            raise ValueError("reserved header bits are set")
-        wc = h & 7
-        if wc == 7:
-            raise ValueError("weight code 7 is reserved")
-        if h & 0x80:
-            if len(data) < 3:
-                raise ValueError("segment is shorter than its header")
-            seg["bound_shift"], seg["step_code"], pos = data[1], data[2], 3
-        if wc != 0:
-            seg["reference"], pos = _leb128(data, pos, "reference channel")   # spec §3.1
-            if wc == 6:
-                if pos >= len(data) or data[pos] == 0:
-                    raise ValueError("prediction weight is 0 or missing")
-                seg["weight"], pos = data[pos], pos + 1
-            else:
-                seg["weight"] = CODED_WEIGHTS[wc]
-        if pos >= len(data):
-            raise ValueError("segment has no body")
-        body = data[pos:]                                                 # spec §3.2
+        seg = parse_header(data, version)
+        body = data[seg["body_at"]:]                                      # spec §3.2
         rc = RangeDecoder64(body, RawBits(body, backward=True), backward=True)
     elif len(data) < (4 if version >= 5 else 7):
         raise ValueError("segment is shorter than its header")
@@ -604,6 +638,10 @@ def parse_segment(data, n, version=VERSION):
     off = OFFSET if v4 else OFFSET_V3
     classes = CLASSES if v4 else CLASSES_V3
     probs = list(INIT_PROBS if v4 else INIT_PROBS_V3)
+    if version >= 7 and seg["reference"] is not None:                    # spec §5.2 (version 7)
+        if init_corrections is None:
+            raise ValueError("a predicted segment needs its reference's correction models")
+        probs[CORRECTION_MODELS] = init_corrections
     N = transform_length(n)
     K = _gamma(rc, probs, off["count"]) - 1                            # spec §4
     if K > N:
@@ -660,41 +698,72 @@ def parse_segment(data, n, version=VERSION):
     if not rc.finished_cleanly():
         raise ValueError("segment is damaged (the coder did not end cleanly)")
     seg["d"], seg["corrections"] = q, corrections
+    seg["correction_models"] = probs[CORRECTION_MODELS]
     return seg
 
 
-def _coefficients(seg, n, fetch, channel, links, version=VERSION):
-    """spec §3.1: the coefficients q of a parsed segment reached after `links` references; returns (q, chain)."""
+def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
+    """spec §3.1: the parsed segment (None if all-gap), its coefficients q and its chain (the longest path of
+    references to a segment without one), for a segment reached after `links` references. Version 7: the
+    references are resolved before the body is read (§5.2: its correction models start from the first's)."""
     if links > MAX_REFERENCE_DEPTH:
         raise ValueError("chain of references is longer than %d (or a cycle)" % MAX_REFERENCE_DEPTH)
-    q, r = list(seg["d"]), seg["reference"]
-    if r is None:
-        return q, 0
-    if fetch is None or r == channel:
-        raise ValueError("reference channel %d is invalid" % r)
-    ref = parse_segment(fetch(r), n, version)
-    if ref is None:
-        raise ValueError("reference channel %d is all-gap" % r)
-    ref_q, chain = _coefficients(ref, n, fetch, r, links + 1, version)
-    if links + chain + 1 > MAX_REFERENCE_DEPTH:
+    cache = {} if cache is None else cache   # the segments of this block resolved so far, by channel
+    if channel is not None and channel in cache:
+        seg, q, chain = cache[channel]
+        if links + chain > MAX_REFERENCE_DEPTH:
+            raise ValueError("chain of references is longer than %d" % MAX_REFERENCE_DEPTH)
+        return seg, q, chain
+    if version >= 7:
+        head = parse_header(data, version)
+        refs = [] if head is None else [r for r in (head["reference"], head["reference2"]) if r is not None]
+    else:
+        seg = parse_segment(data, n, version)
+        refs = [] if seg is None or seg["reference"] is None else [seg["reference"]]
+    resolved = []
+    for r in refs:
+        if fetch is None or r == channel:
+            raise ValueError("reference channel %d is invalid" % r)
+        ref, ref_q, ref_chain = _resolve(fetch(r), n, fetch, r, links + 1, version, cache)
+        if ref is None:
+            raise ValueError("reference channel %d is all-gap" % r)
+        resolved.append((ref, ref_q, ref_chain))
+    if version >= 7:
+        seg = parse_segment(data, n, version, resolved[0][0]["correction_models"] if resolved else None)
+    if seg is None:
+        if channel is not None:
+            cache[channel] = (None, [], 0)
+        return None, [], 0
+    chain = max([c + 1 for _, _, c in resolved], default=0)
+    if links + chain > MAX_REFERENCE_DEPTH:
         raise ValueError("chain of references is longer than %d" % MAX_REFERENCE_DEPTH)
-    q += [0] * max(0, len(ref_q) - len(q))
-    for k, v in enumerate(ref_q):
-        q[k] += (seg["weight"] * v + (1 << (WEIGHT_SHIFT - 1))) >> WEIGHT_SHIFT
-        if abs(q[k]) >= MAX_MAGNITUDE:
-            raise ValueError("predicted coefficient out of range")
-    return q, chain + 1
+    q = list(seg["d"])
+    if resolved:
+        qa = resolved[0][1]
+        qb = resolved[1][1] if len(resolved) > 1 else []
+        w, w2 = seg["weight"], seg["weight2"]
+        m = max(len(qa), len(qb))
+        q += [0] * max(0, m - len(q))
+        for k in range(m):                                                # exact integers (Python's are unbounded)
+            a = qa[k] if k < len(qa) else 0
+            b = qb[k] if k < len(qb) else 0
+            q[k] += (w * a + w2 * b + (1 << (WEIGHT_SHIFT - 1))) >> WEIGHT_SHIFT
+            if abs(q[k]) >= MAX_MAGNITUDE:
+                raise ValueError("predicted coefficient out of range")
+    if channel is not None:
+        cache[channel] = (seg, q, chain)
+    return seg, q, chain
 
 
-def decode_segment(data, n, bound, fetch=None, channel=None, version=VERSION):
+def decode_segment(data, n, bound, fetch=None, channel=None, version=VERSION, cache=None):
     """Decodes one segment of a block of n frames (spec §3-§7). Returns float64[n].
 
     fetch(r): the bytes of channel r's segment of the same block, needed if this segment is predicted (§3.1);
-    version: the codec parameter "version" (§2)."""
-    seg = parse_segment(data, n, version)
+    version: the codec parameter "version" (§2); cache: a dict kept by the caller for the segments of one block
+    (each is then parsed once, however many segments reference it)."""
+    seg, q, _ = _resolve(data, n, fetch, channel, 0, version, cache)
     if seg is None:
         return np.zeros(n)
-    q, _ = _coefficients(seg, n, fetch, channel, 0, version)
     seg_bound = bound * 2.0 ** (-seg["bound_shift"] / 8.0)                # spec §3
     step = seg_bound * 2.0 ** ((seg["step_code"] - STEP_CODE_BIAS) / 16.0)  # spec §3
     N = transform_length(n)

@@ -24,6 +24,7 @@ def main(d):
     nf, nc, bf, nb = meta["n_frames"], meta["n_channels"], meta["block_frames"], meta["n_blocks"]
     expected = np.fromfile(os.path.join(d, "expected.f64"), dtype="<f8").reshape(nc, nf)
     worst = 0.0
+    caches = [{} for _ in range(nb)]  # per block: its segments resolved so far
     for c in range(nc):
         for b in range(nb):
             f0, f1 = b * bf, min(nf, (b + 1) * bf)
@@ -31,7 +32,7 @@ def main(d):
                 if not 0 <= r < nc:
                     raise ValueError("reference channel %d does not exist" % r)
                 return open(os.path.join(d, "seg_%d.bin" % (r * nb + b)), "rb").read()
-            x = decode_segment(fetch(c), f1 - f0, meta["bound"], fetch, c)
+            x = decode_segment(fetch(c), f1 - f0, meta["bound"], fetch, c, cache=caches[b])
             e = expected[c, f0:f1]
             worst = max(worst, float(np.max(np.abs(x - e) / np.maximum(1.0, np.abs(e)))))
     print("reference decoder: worst relative difference %.3g over %d segments" % (worst, nc * nb))

@@ -2,6 +2,7 @@
 // decodes equal slices of the full decode, damaged segments are errors, error-rate targets, and the Python
 // reference decoder agrees with the C++ one.
 #include <algorithm>
+#include <cstring>
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +17,7 @@
 #include "codec/mocarc_dct_init.hpp"
 #include "codec/schemes.hpp"
 #include "mocarc/codec.hpp"
+#include "mocarc/recording_io.hpp"
 #include "test_support.hpp"
 
 namespace mocarc {
@@ -47,6 +49,27 @@ ChannelSet make_channels(std::size_t frames, std::size_t channels, double noise_
       }
     }
   }
+  return cs;
+}
+
+// `frames` frames of the bundled dance sample (samples/cmu_85_02_dance.c3d: 41 markers, 810 frames, mm), played
+// forwards and backwards in turn as far as needed: real markers of one body, which predict each other (spec §3.1:
+// one or two references), over several blocks.
+ChannelSet dance_channels(std::size_t frames) {
+  auto rec = read_recording((std::filesystem::path(MOCARC_SOURCE_DIR) / "samples" / "cmu_85_02_dance.c3d").string());
+  if (!rec.ok()) throw std::runtime_error(rec.error().message);
+  const ChannelSet all = channels_from_recording(*rec);
+  ChannelSet cs = all;
+  cs.n_frames = frames;
+  cs.x.assign(frames * all.n_channels, 0.0);
+  cs.valid.assign(frames * all.n_channels, 0);
+  const std::size_t m = all.n_frames;
+  for (std::size_t c = 0; c < all.n_channels; ++c)
+    for (std::size_t f = 0; f < frames; ++f) {
+      const std::size_t i = f % (2 * m), g = i < m ? i : 2 * m - 1 - i;
+      cs.x[c * frames + f] = all.x[c * m + g];
+      cs.valid[c * frames + f] = all.valid[c * m + g];
+    }
   return cs;
 }
 
@@ -141,9 +164,10 @@ TEST(MocarcDct, RejectsBoundsBelowPrecision) {
 }
 
 TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
-  const ChannelSet cs = make_channels(5000, 9, 0.2, 0.05, 8);
+  const ChannelSet cs = dance_channels(5000);
+  ASSERT_EQ(cs.n_frames, 5000u);
   EncodeOptions o;
-  o.target.value = 0.5;
+  o.target.value = 0.5;  // the sample is in mm
   auto enc = dct_scheme().encode(cs, o);
   ASSERT_TRUE(enc.ok());
   auto full = decode_all(dct_scheme(), *enc);
@@ -154,7 +178,7 @@ TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
     fetched.emplace_back(c, b);
     return enc->segments[c * L.n_blocks + b];
   };
-  std::size_t predicted = 0;  // segments with a reference (spec §3.1)
+  std::size_t predicted = 0, predicted2 = 0;  // segments with a reference, with a second one (spec §3.1)
   for (auto [f0, f1] : {std::pair<std::size_t, std::size_t>{0, 5000}, {100, 200}, {2040, 2060}, {4095, 5000}, {4999, 5000}}) {
     DecodeRequest req;
     req.channels = {7, 2, 4};
@@ -168,15 +192,23 @@ TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
     std::vector<std::pair<std::size_t, std::size_t>> want;
     for (std::size_t b = b0; b <= b1; ++b)
       for (std::size_t c : req.channels) {
-        // The chain of references of (c, b).
-        for (std::size_t x = c; x != detail::dct::kNoReference;) {
+        // The references of (c, b), theirs, and so on (spec §3.1: one or two per segment).
+        std::vector<std::size_t> todo = {c};
+        while (!todo.empty()) {
+          const std::size_t x = todo.back();
+          todo.pop_back();
           want.emplace_back(x, b);
           detail::dct::SegmentSymbols s;
           bool all_gap = false;
-          const std::vector<std::uint8_t>& seg = enc->segments[x * L.n_blocks + b];
-          ASSERT_TRUE(detail::dct::read_segment(seg, std::min(L.n_frames - b * L.block_frames, L.block_frames), s, all_gap).ok());
-          if (s.reference != detail::dct::kNoReference) ++predicted;
-          x = s.reference;
+          ASSERT_TRUE(detail::dct::read_segment_references(enc->segments[x * L.n_blocks + b], s, all_gap).ok());
+          if (s.reference != detail::dct::kNoReference) {
+            ++predicted;
+            todo.push_back(s.reference);
+          }
+          if (s.reference2 != detail::dct::kNoReference) {
+            ++predicted2;
+            todo.push_back(s.reference2);
+          }
         }
       }
     std::sort(want.begin(), want.end());
@@ -188,6 +220,7 @@ TEST(MocarcDct, PartialDecodeEqualsSliceOfFullDecode) {
         ASSERT_EQ(out[i * (f1 - f0) + (f - f0)], (*full)[req.channels[i] * cs.n_frames + f]);
   }
   EXPECT_GT(predicted, 0u);  // the test channels are similar enough that some segments are predicted
+  EXPECT_GT(predicted2, 0u);  // and some from two references
 }
 
 // decode_all into a caller's buffer writes every value (gaps, an all-gap channel, a short last block whose
@@ -232,11 +265,16 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
     // The raw part is the segment's last bytes (spec §3.2, version 6); the rest is the header and the range-coded part.
     std::size_t raw_at = good.size();
     if (good.size() > 1) {
-      detail::dct::SegmentSymbols sym;
-      bool all_gap = false;
-      const std::size_t n = std::min<std::size_t>(enc->layout.block_frames, cs.n_frames - (s % enc->layout.n_blocks) * enc->layout.block_frames);
-      ASSERT_TRUE(detail::dct::read_segment(good, n, sym, all_gap).ok());
-      raw_at = good.size() - (detail::dct::direct_bits(sym) + 7) / 8;
+      const EncodedLayout& L = enc->layout;
+      const std::size_t b = s % L.n_blocks, n = std::min<std::size_t>(L.block_frames, cs.n_frames - b * L.block_frames);
+      std::vector<detail::dct::SegmentSymbols> sym;
+      std::vector<std::vector<std::int64_t>> q;
+      std::vector<char> all_gap;
+      ASSERT_TRUE(detail::dct::read_block_segments(
+                      [&](std::size_t c) { return std::span<const std::uint8_t>(enc->segments[c * L.n_blocks + b]); },
+                      L.n_channels, n, detail::dct::kFormatVersion, sym, q, all_gap)
+                      .ok());
+      raw_at = good.size() - (detail::dct::direct_bits(sym[s / L.n_blocks]) + 7) / 8;
     }
     // Truncations and extensions: almost all detected (the raw part is read from the end, so a cut or an added byte
     // moves every direct bit, and the range-coded part must end where the raw part begins, spec §4 step 7).
@@ -336,12 +374,66 @@ TEST(MocarcDct, BadReferencesAreErrors) {
   bad.segments[j][1] = static_cast<std::uint8_t>(i / nb);
   expect_damaged(bad, "cycle of two references");
   // The reserved header bits and weight code 7 (spec §3).
-  bad = *enc;
-  bad.segments[i][0] |= 0x08;
-  expect_damaged(bad, "a reserved header bit");
+  for (const std::uint8_t bit : {0x10, 0x20, 0x40}) {
+    bad = *enc;
+    bad.segments[i][0] |= bit;
+    expect_damaged(bad, "a reserved header bit");
+  }
   bad = *enc;
   bad.segments[i][0] |= 0x07;
   expect_damaged(bad, "weight code 7");
+}
+
+// spec §3, §3.1 (version 7): a second reference that is the segment's own channel, its first reference, a channel
+// that does not exist, has weight 0, closes a cycle, or comes without a first reference is damaged.
+TEST(MocarcDct, BadSecondReferencesAreErrors) {
+  const ChannelSet cs = dance_channels(3000);
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok());
+  const std::size_t nb = enc->layout.n_blocks, C = enc->layout.n_channels;
+  ASSERT_LT(C, 128u);  // every channel field is one byte
+  auto expect_damaged = [&](const EncodedSet& bad, const char* what) {
+    auto d = decode_all(dct_scheme(), bad);
+    ASSERT_FALSE(d.ok()) << what;
+    EXPECT_EQ(d.error().kind, ErrorKind::verification) << what;
+  };
+  // Block 0's segments with two references, the default step and a coded weight: header byte, first reference
+  // (byte 1), second reference (byte 2), its weight (byte 3); and one without a reference.
+  std::size_t two = enc->segments.size(), root = enc->segments.size();
+  for (std::size_t i = 0; i < enc->segments.size(); i += nb) {
+    const std::uint8_t h = enc->segments[i][0];
+    if (h == 0xFF || (h & 0x80) != 0) continue;
+    const unsigned wc = h & 0x07;
+    if ((h & 0x08) != 0 && wc >= 1 && wc <= 5) {
+      const std::size_t r2 = enc->segments[i][2];
+      const std::uint8_t h2 = enc->segments[r2 * nb][0];
+      if (two == enc->segments.size() && h2 != 0xFF && (h2 & 0x80) == 0 && (h2 & 0x07) != 0) two = i;  // r2 is predicted
+    }
+    if (wc == 0 && root == enc->segments.size()) root = i;
+  }
+  ASSERT_LT(two, enc->segments.size());
+  ASSERT_LT(root, enc->segments.size());
+  const std::size_t c = two / nb, r1 = enc->segments[two][1], r2 = enc->segments[two][2];
+  EncodedSet bad = *enc;
+  bad.segments[two][2] = static_cast<std::uint8_t>(c);
+  expect_damaged(bad, "second reference to itself");
+  bad = *enc;
+  bad.segments[two][2] = static_cast<std::uint8_t>(r1);
+  expect_damaged(bad, "both references the same");
+  bad = *enc;
+  bad.segments[two][2] = 127;
+  expect_damaged(bad, "second reference to a channel that does not exist");
+  bad = *enc;
+  bad.segments[two][3] = 0;
+  expect_damaged(bad, "second weight 0");
+  bad = *enc;
+  bad.segments[r2 * nb][1] = static_cast<std::uint8_t>(c);  // r2 now references c, which references r2
+  expect_damaged(bad, "cycle through the second reference");
+  bad = *enc;
+  bad.segments[root][0] |= 0x08;
+  expect_damaged(bad, "a second reference without a first");
 }
 
 TEST(MocarcDct, RejectsBadLayouts) {
@@ -470,10 +562,14 @@ TEST(MocarcDct, DecodedSumsWithoutTheValues) {
 TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   if (std::system("/usr/bin/python3 -c 'import numpy' >/dev/null 2>&1") != 0)
     GTEST_SKIP() << "/usr/bin/python3 with numpy is absent: skipping the reference-decoder check";
-  // 4771 frames: blocks of 2048, 2048 and 675 (an odd transform length, spec §7.1), with references.
-  ChannelSet cs = make_channels(4771, 6, 0.3, 0.05, 14, 500.0);
-  for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[5 * cs.n_frames + f] = 0;  // an all-gap channel
-  for (const bool rate : {false, true}) {
+  // 4771 frames: blocks of 2048, 2048 and 675 (an odd transform length, spec §7.1), with references; then the
+  // dance sample (41 markers, 4771 frames), with second references (spec §3.1, version 7).
+  ChannelSet synthetic = make_channels(4771, 6, 0.3, 0.05, 14, 500.0);
+  for (std::size_t f = 0; f < synthetic.n_frames; ++f) synthetic.valid[5 * synthetic.n_frames + f] = 0;  // an all-gap channel
+  const ChannelSet dance = dance_channels(4771);
+  for (const int run : {0, 1, 2}) {
+    const bool rate = run == 1;
+    const ChannelSet& cs = run == 2 ? dance : synthetic;
     test::TempDir dir;
     EncodeOptions o;
     o.target = rate ? Target{TargetKind::max_error_rate, 1e-3} : Target{TargetKind::max_abs_error, 0.5};
@@ -482,7 +578,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
     auto dec = decode_all(dct_scheme(), *enc);
     ASSERT_TRUE(dec.ok());
     const EncodedLayout& L = enc->layout;
-    std::size_t explicit_steps = 0, predicted = 0;
+    std::size_t explicit_steps = 0, predicted = 0, predicted2 = 0;
     {
       std::ofstream meta(dir.file("meta.txt"));
       meta.precision(17);
@@ -493,6 +589,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
         const std::vector<std::uint8_t>& g = enc->segments[i];
         explicit_steps += g[0] != 0xFF && (g[0] & 0x80) != 0;
         predicted += g[0] != 0xFF && (g[0] & 0x07) != 0;
+        predicted2 += g[0] != 0xFF && (g[0] & 0x08) != 0;
         std::ofstream seg(dir.file("seg_" + std::to_string(i) + ".bin"), std::ios::binary);
         seg.write(reinterpret_cast<const char*>(g.data()), static_cast<std::streamsize>(g.size()));
       }
@@ -500,6 +597,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
       exp.write(reinterpret_cast<const char*>(dec->data()), static_cast<std::streamsize>(dec->size() * sizeof(double)));
     }
     EXPECT_GT(predicted, 0u);
+    if (run == 2) EXPECT_GT(predicted2, 0u);
     if (rate) EXPECT_GT(explicit_steps, 0u);
     else EXPECT_EQ(explicit_steps, 0u);
     const std::string cmd = std::string("/usr/bin/python3 ") + MOCARC_SOURCE_DIR + "/tests/python/check_mocarc_dct.py " +
@@ -508,46 +606,76 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   }
 }
 
-// spec §3 (version 6): every header form reads back as written: the default step in the header byte alone, the
-// step fields, a coded weight, and a weight byte.
+// spec §3 (version 7): every header form reads back as written: the default step in the header byte alone, the
+// step fields, a coded weight, a weight byte, and a second reference with its signed weight byte. A predicted
+// segment's correction models start from the ones given (its reference's final ones, spec §5.2).
 TEST(MocarcDct, SegmentHeadersReadBack) {
   using namespace detail::dct;
+  Models start;
+  start.reset();
+  start.gap[0] = 300;  // not the table's: a predicted segment must be read with the models it was written with
+  start.csign[1] = 1900;
+  CorrectionModels init;
+  init.save(start);
   for (unsigned shift : {0u, 3u})
     for (unsigned step : {kDefaultStepCode, 140u})
       for (std::size_t ref : {kNoReference, std::size_t{4}, std::size_t{300}})
-        for (unsigned weight : {16u, 12u, 18u, 5u, 255u}) {
-          SegmentSymbols s;
-          s.bound_shift = shift;
-          s.step_code = step;
-          s.reference = ref;
-          s.weight = ref == kNoReference ? kWeightOne : weight;
-          s.coefficients = {-4000, 0, 12, -1, 0, 0, 3};
-          s.corrections = {{7, 1}, {8, -2}, {100, 1}};
-          std::vector<std::uint8_t> bytes;
-          write_segment(s, 400, bytes);
-          const bool coded = weight == 16 || weight == 12 || weight == 18;
-          const std::size_t header = 1 + (shift != 0 || step != kDefaultStepCode ? 2 : 0) +
-                                     (ref == kNoReference ? 0 : (ref < 128 ? 1 : 2) + (coded ? 0 : 1));
-          SegmentSymbols r;
-          bool all_gap = true;
-          ASSERT_TRUE(read_segment(bytes, 400, r, all_gap).ok());
-          EXPECT_FALSE(all_gap);
-          EXPECT_EQ(r.bound_shift, shift);
-          EXPECT_EQ(r.step_code, step);
-          EXPECT_EQ(r.reference, ref);
-          EXPECT_EQ(r.weight, s.weight);
-          EXPECT_EQ(r.coefficients, s.coefficients);
-          EXPECT_EQ(r.corrections, s.corrections);
-          // The body is the range-coded part and the raw part (the direct bits, whole bytes): no length field.
-          SegmentSymbols body_only = s;
-          body_only.bound_shift = 0;
-          body_only.step_code = kDefaultStepCode;
-          body_only.reference = kNoReference;
-          std::vector<std::uint8_t> plain;
-          write_segment(body_only, 400, plain);
-          EXPECT_EQ(bytes.size(), header + plain.size() - 1);
-          EXPECT_EQ(plain[0], 0u);
-        }
+        for (unsigned weight : {16u, 12u, 18u, 5u, 255u})
+          for (std::size_t ref2 : {kNoReference, std::size_t{9}, std::size_t{200}})
+            for (int weight2 : {-128, 3, 127}) {
+              if ((ref == kNoReference && (weight != 16 || ref2 != kNoReference)) || (ref2 == kNoReference && weight2 != 3)) continue;
+              SegmentSymbols s;
+              s.bound_shift = shift;
+              s.step_code = step;
+              s.reference = ref;
+              s.weight = ref == kNoReference ? kWeightOne : weight;
+              s.reference2 = ref2;
+              s.weight2 = ref2 == kNoReference ? 0 : weight2;
+              s.coefficients = {-4000, 0, 12, -1, 0, 0, 3};
+              s.corrections = {{7, 1}, {8, -2}, {100, 1}};
+              const CorrectionModels* models = ref == kNoReference ? nullptr : &init;
+              std::vector<std::uint8_t> bytes;
+              CorrectionModels written;
+              write_segment(s, 400, bytes, models, &written);
+              const bool coded = weight == 16 || weight == 12 || weight == 18;
+              const std::size_t header = 1 + (shift != 0 || step != kDefaultStepCode ? 2 : 0) +
+                                         (ref == kNoReference ? 0 : (ref < 128 ? 1 : 2) + (coded ? 0 : 1)) +
+                                         (ref2 == kNoReference ? 0 : (ref2 < 128 ? 1 : 2) + 1);
+              SegmentSymbols r;
+              bool all_gap = true;
+              CorrectionModels read;
+              ASSERT_TRUE(read_segment(bytes, 400, r, all_gap, kFormatVersion, models, &read).ok());
+              EXPECT_FALSE(all_gap);
+              EXPECT_EQ(r.bound_shift, shift);
+              EXPECT_EQ(r.step_code, step);
+              EXPECT_EQ(r.reference, ref);
+              EXPECT_EQ(r.weight, s.weight);
+              EXPECT_EQ(r.reference2, ref2);
+              EXPECT_EQ(r.weight2, s.weight2);
+              EXPECT_EQ(r.coefficients, s.coefficients);
+              EXPECT_EQ(r.corrections, s.corrections);
+              EXPECT_EQ(std::memcmp(&read, &written, sizeof read), 0);
+              SegmentSymbols h;
+              ASSERT_TRUE(read_segment_references(bytes, h, all_gap).ok());
+              EXPECT_EQ(h.reference, ref);
+              EXPECT_EQ(h.reference2, ref2);
+              // The body is the range-coded part and the raw part (the direct bits, whole bytes): no length field.
+              SegmentSymbols body_only = s;
+              body_only.bound_shift = 0;
+              body_only.step_code = kDefaultStepCode;
+              body_only.reference = kNoReference;
+              std::vector<std::uint8_t> plain;
+              write_segment(body_only, 400, plain, models);
+              EXPECT_EQ(bytes.size(), header + plain.size() - 1);
+              EXPECT_EQ(plain[0], 0u);
+              if (ref != kNoReference) {
+                // Without its reference's models it is not read; with the table's its corrections differ.
+                EXPECT_FALSE(read_segment(bytes, 400, r, all_gap).ok());
+                std::vector<std::uint8_t> from_table;
+                write_segment(s, 400, from_table);
+                EXPECT_NE(from_table, bytes);
+              }
+            }
 }
 
 }  // namespace

@@ -256,6 +256,7 @@ struct SegmentDraft {
   std::vector<std::int64_t> qd;  // the direct coding's coefficients (K values: up to the last non-zero below the cutoff)
   std::size_t reference = kNoReference;  // chosen reference channel (spec §3.1), or none
   unsigned weight = kWeightOne;
+  std::vector<std::size_t> likely;       // channels of the axis by the ranking's pre-selection, best first
 };
 
 // Drafts the direct coding of x (gaps filled, n values) over one block; x is extended to N values on the way.
@@ -307,6 +308,24 @@ Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, un
   suffix_energies(y.data(), Kr, j.tail[Kr], y_tail.data());
   return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
 }
+// The same with two references (spec §3.1, version 7): pred[k] = (w q_ref[k] + w2 q_ref2[k] + 8) >> 4 for k below
+// the longer of the two.
+Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight,
+                  std::span<const std::int64_t> q_ref2, int weight2, std::vector<double>& y, std::vector<std::int64_t>& dq,
+                  std::vector<double>& y_tail) {
+  const std::size_t Kr = std::max(q_ref.size(), q_ref2.size());
+  y.resize(Kr);
+  dq.resize(Kr);
+  y_tail.resize(Kr);
+  const double inv_step = 1.0 / j.step;
+  for (std::size_t k = 0; k < Kr; ++k) {
+    const std::int64_t a = k < q_ref.size() ? q_ref[k] : 0, b = k < q_ref2.size() ? q_ref2[k] : 0;
+    y[k] = j.coef[k] - static_cast<double>(predict_coefficient(a, weight, b, weight2)) * j.step;
+    dq[k] = quantize(y[k] * inv_step, k == 0, kResidualDeadzone);
+  }
+  suffix_energies(y.data(), Kr, j.tail[Kr], y_tail.data());
+  return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
+}
 
 // Estimated bits of segment j predicted from `ref` with weight w, trying cutoffs up to max(K_ref, j's direct
 // cutoff) only (beyond both the residual is j's own spectrum, which the direct coding found not worth coding).
@@ -328,6 +347,7 @@ double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned w
 // of them estimated with the cutoff model.
 constexpr std::size_t kCandidates = 3;
 constexpr std::size_t kPreselected = 16, kPreselectLength = 16;  // the pre-selection of the ranking (below)
+constexpr std::size_t kSecondLikely = 8;  // the pre-selection's best, kept as candidates of a second reference
 // Longest chain of references the encoder makes (the format allows kMaxReferenceDepth). Dance files, 0.5 / 1.0 mm
 // total bits/coord: depth 1 1.900 / 1.329, 2 1.881 / 1.311, 4 1.873 / 1.301, 8 1.870 / 1.297 (= unlimited).
 // A one-marker decode of choreonet/14 at 1.0 mm reads 4.9 segments per block at depth 1, 11.4 at depth 8.
@@ -380,6 +400,13 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
       std::int64_t b = -static_cast<std::int64_t>(bits_j[P]);
       for (std::size_t k = 0; k < P; ++k) b += static_cast<std::int64_t>(coefficient_bits_fixed(magnitude(dj.q[k] - dr.qd[k]), fixed));
       pre.emplace_back(b, r);
+    }
+    {
+      thread_local std::vector<std::pair<std::int64_t, std::size_t>> sorted;
+      sorted = pre;
+      std::sort(sorted.begin(), sorted.end());
+      drafts[j].likely.clear();
+      for (std::size_t i = 0; i < std::min(sorted.size(), kSecondLikely); ++i) drafts[j].likely.push_back(sorted[i].second);
     }
     if (pre.size() > kPreselected) {
       std::nth_element(pre.begin(), pre.begin() + kPreselected, pre.end());
@@ -472,6 +499,156 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
   }
 }
 
+// A second reference for a predicted segment (spec §3.1, version 7; an encoder choice): a channel of the same axis
+// whose final coefficients are known (a lower depth of the block's references: no cycle, no longer chain) and the
+// pair of weights (w, w2) of pred = (w q_ref + w2 q_ref2 + 8) >> 4.
+struct SecondReference {
+  std::size_t r = kNoReference;
+  unsigned weight = kWeightOne;  // the first reference's weight with the second
+  int weight2 = 0;
+};
+// The choice's sizes, measured on the nine dance files at 0.1 / 0.5 / 1.0 mm (codec bytes, mocarc_bench; all with
+// the correction models from the reference, spec §5.2): no second reference 1238111 / 572698 / 391431; as below
+// 1231913 / 567679 / 386583; 3 costed 1231770 / 567531 / 386519 and 1 costed 1232440 / 568053 / 386897 (each
+// costing is a pass over max(K_a, K_r) coefficients: 2 is ~4 % faster to encode than 3); the ranking over all
+// coefficients instead of 31 the same bytes, slower; the LS weights against a 5 x 5 grid of (w, w2) the same.
+constexpr std::size_t kSecondRankLength = 32;  // coefficients 1..31 rank the candidates by least squares
+constexpr std::size_t kSecondRanked = 2;       // the best of that ranking are fitted, with the kSecondLikely of j
+constexpr std::size_t kSecondCosted = 2;       // of the fitted, those of smallest residual energy are costed
+// A second reference is kept if its estimated gain passes ~58.6 bits (its header fields take 2-4 bytes); 16 and
+// 39 bits gave 570234 and 570196 codec bytes at 0.5 mm against 570168 (before the correction models were inherited).
+constexpr std::int64_t kSecondMinGain = 60000;  // fixed point, 1/1024 bit (kFixedBitsScale)
+
+// The second reference of segment j, predicted from q_a with weight wa, among `cands` (channel r, its final
+// coefficients): ranked by how much of j's residual after the first reference alone their coefficients explain
+// (least squares over 1 <= k < kSecondRankLength; the DC is left to the cost), the best kSecondRanked and those of
+// `likely` (j's pre-selection) given both weights by a joint least-squares fit, the kSecondCosted of them that
+// leave the least residual energy costed like the reference ranking (fixed-point bits of the quantized residual);
+// the best is kept if it gains more than kSecondMinGain over the first reference alone.
+SecondReference choose_second_reference(const SegmentDraft& j, std::span<const std::int64_t> qa, unsigned wa,
+                                        std::span<const std::pair<std::size_t, std::span<const std::int64_t>>> cands,
+                                        std::span<const std::size_t> likely) {
+  SecondReference none;
+  if (cands.empty() || qa.empty()) return none;
+  const auto& fixed = coefficient_bits_fixed_table();
+  const std::size_t N = j.coef.size();
+  const double inv_step = 1.0 / j.step;
+  // t: j's coefficients in step units, e: its residual after the first reference alone (filled up to `filled`).
+  thread_local std::vector<double> t, e;
+  thread_local std::vector<std::int64_t> single;
+  std::size_t filled = 0;
+  auto fill = [&](std::size_t M) {
+    if (M <= filled) return;
+    t.resize(M);
+    e.resize(M);
+    for (std::size_t k = filled; k < M; ++k) {
+      t[k] = j.coef[k] * inv_step;
+      e[k] = t[k] - (k < qa.size() ? predict_coefficient_double(qa[k], wa) : 0.0);
+    }
+    filled = M;
+  };
+  const std::size_t R = std::min(N, kSecondRankLength);
+  fill(R);
+  std::vector<std::pair<double, std::size_t>> ranked;
+  for (std::size_t i = 0; i < cands.size(); ++i) {
+    const std::span<const std::int64_t> qb = cands[i].second;
+    double cross = 0, norm = 0;
+    for (std::size_t k = 1; k < std::min(R, qb.size()); ++k) {
+      const double b = static_cast<double>(qb[k]);
+      cross += e[k] * b;
+      norm += b * b;
+    }
+    if (norm > 0) ranked.emplace_back(-cross * cross / norm, i);
+  }
+  if (ranked.empty()) return none;
+  std::size_t m = std::min(kSecondRanked, ranked.size());
+  std::partial_sort(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(m), ranked.end());
+  for (std::size_t i = m; i < ranked.size(); ++i)
+    if (std::find(likely.begin(), likely.end(), cands[ranked[i].second].first) != likely.end()) std::swap(ranked[m++], ranked[i]);
+  std::size_t M = qa.size();
+  for (std::size_t i = 0; i < m; ++i) M = std::max(M, cands[ranked[i].second].second.size());
+  M = std::min(M, N);
+  fill(M);
+  // The rough bits of a residual value v in step units (quantize()'s rounding, the ranking's table); single[k]:
+  // those of e below k.
+  auto bits_of = [&](double v, std::size_t k) {
+    const double mag = std::min(std::fabs(v) + (k == 0 ? 0.5 : 0.5 - kResidualDeadzone), 4.0e18);
+    return static_cast<std::int64_t>(coefficient_bits_fixed(static_cast<std::uint64_t>(mag), fixed));
+  };
+  single.resize(M + 1);
+  single[0] = 0;
+  for (std::size_t k = 0; k < M; ++k) single[k + 1] = single[k] + bits_of(e[k], k);
+  // Prefix sums over k >= 1 of q_a^2, q_a t and t^2 (the joint fit's terms that do not depend on the candidate).
+  thread_local std::vector<double> paa, pat, ptt;
+  paa.resize(M + 1);
+  pat.resize(M + 1);
+  ptt.resize(M + 1);
+  paa[0] = paa[1] = pat[0] = pat[1] = ptt[0] = ptt[1] = 0;
+  for (std::size_t k = 1; k < M; ++k) {
+    const double a = k < qa.size() ? static_cast<double>(qa[k]) : 0.0;
+    paa[k + 1] = paa[k] + a * a;
+    pat[k + 1] = pat[k] + a * t[k];
+    ptt[k + 1] = ptt[k] + t[k] * t[k];
+  }
+  struct Fit {
+    double left;  // the residual energy of the joint least-squares fit, relative to t's
+    std::size_t i, Mb;
+    long w, w2;
+  };
+  thread_local std::vector<Fit> fits;
+  fits.clear();
+  for (std::size_t i = 0; i < m; ++i) {
+    const std::span<const std::int64_t> qb = cands[ranked[i].second].second;
+    // Both references over Mb = max(K_a, K_b) coefficients (beyond, the residual is the same with one or two).
+    const std::size_t Mb = std::min(M, std::max(qa.size(), qb.size())), Kb = std::min(Mb, qb.size());
+    const std::size_t Ka = std::min(Kb, qa.size());
+    double sab = 0, sbb = 0, sbt = 0;
+    for (std::size_t k = 1; k < Ka; ++k) {
+      const double b = static_cast<double>(qb[k]);
+      sab += static_cast<double>(qa[k]) * b;
+      sbb += b * b;
+      sbt += b * t[k];
+    }
+    for (std::size_t k = std::max<std::size_t>(Ka, 1); k < Kb; ++k) {
+      const double b = static_cast<double>(qb[k]);
+      sbb += b * b;
+      sbt += b * t[k];
+    }
+    const double saa = paa[Mb], sat = pat[Mb];
+    const double det = saa * sbb - sab * sab;
+    if (!(det > 1e-9 * saa * sbb)) continue;
+    const double alpha = (sat * sbb - sbt * sab) / det, beta = (sbt * saa - sat * sab) / det;
+    const long w = std::clamp(std::lround(alpha * kWeightOne), 1L, 255L);
+    const long w2 = std::clamp(std::lround(beta * kWeightOne), -128L, 127L);
+    if (w2 == 0) continue;
+    fits.push_back({(ptt[Mb] - alpha * sat - beta * sbt) / std::max(ptt[Mb], 1e-300), i, Mb, w, w2});
+  }
+  const std::size_t costed = std::min(fits.size(), kSecondCosted);
+  std::partial_sort(fits.begin(), fits.begin() + static_cast<std::ptrdiff_t>(costed), fits.end(),
+                    [](const Fit& x, const Fit& y) { return x.left < y.left; });
+  std::int64_t best_gain = kSecondMinGain;
+  SecondReference chosen;
+  for (std::size_t f = 0; f < costed; ++f) {
+    const auto [left, i, Mb, w, w2] = fits[f];
+    const std::span<const std::int64_t> qb = cands[ranked[i].second].second;
+    std::int64_t bits = 0;
+    constexpr std::int64_t kFast = std::int64_t{1} << 54;  // |w a + w2 b + 8| < 2^63: 64-bit arithmetic is exact
+    for (std::size_t k = 0; k < Mb; ++k) {
+      const std::int64_t a = k < qa.size() ? qa[k] : 0, b = k < qb.size() ? qb[k] : 0;
+      const bool fast = a < kFast && a > -kFast && b < kFast && b > -kFast;
+      const double pred = fast ? static_cast<double>((a * w + b * w2 + (1 << (kWeightShift - 1))) >> kWeightShift)
+                               : static_cast<double>(predict_coefficient(a, static_cast<unsigned>(w), b, static_cast<int>(w2)));
+      bits += bits_of(t[k] - pred, k);
+    }
+    const std::int64_t gain = single[Mb] - bits;
+    if (gain > best_gain) {
+      best_gain = gain;
+      chosen = {cands[ranked[i].second].first, static_cast<unsigned>(w), static_cast<int>(w2)};
+    }
+  }
+  return chosen;
+}
+
 // What the encoder measures of a segment's decode (its own reconstruction) on the valid samples.
 struct SegmentStats {
   double max_abs_error = 0;
@@ -487,11 +664,13 @@ struct SegmentStats {
 // reconstruct() and add_corrections() on the same symbols) goes to `decoded` if it is not empty (n values),
 // and is measured into `stats` if it is not null (frames from f0, axis for the weights).
 std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std::span<const std::uint8_t> valid,
-                           std::span<const std::int64_t> ref,
-                           unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
+                           std::span<const std::int64_t> ref, const SecondReference& second,
+                           std::span<const std::int64_t> ref2, unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
                            std::vector<std::int64_t>& q, std::span<double> decoded, SegmentStats* stats,
-                           std::size_t f0, unsigned axis) {
+                           std::size_t f0, unsigned axis, const CorrectionModels* ref_models, CorrectionModels* final_models,
+                           std::array<std::size_t, 2>& references) {
   q.clear();
+  references = {kNoReference, kNoReference};
   if (d.all_gap) {
     out.push_back(kAllGapSegment);
     std::fill(decoded.begin(), decoded.end(), 0.0);  // spec §3: gaps decode as 0
@@ -507,37 +686,68 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std
     // The residual's own cutoff over all N coefficients; kept only if estimated smaller than the direct coding.
     thread_local std::vector<double> y, y_tail;
     thread_local std::vector<std::int64_t> dq;
-    const Spectrum sp = residual(d, ref, d.weight, y, dq, y_tail);
-    const Cutoff cut = choose_cutoff(sp, N, d.step, d.bound, n, N);
-    if (cut.bits < d.direct.bits) {
+    // With a second reference chosen (its estimated gain over the first alone passed kSecondMinGain) the first
+    // alone is not tried again: measured, the same bytes within 0.05 % and one cutoff search less.
+    const bool skip1 = second.r != kNoReference;
+    const Spectrum sp = skip1 ? Spectrum{} : residual(d, ref, d.weight, y, dq, y_tail);
+    const Cutoff cut = skip1 ? Cutoff{0, std::numeric_limits<double>::infinity()} : choose_cutoff(sp, N, d.step, d.bound, n, N);
+    auto take = [&](const Spectrum& from, const Cutoff& c) {
       std::size_t K = 0;
-      for (std::size_t k = 0; k < cut.k; ++k)
-        if (sp.q(k) != 0) K = k + 1;
+      for (std::size_t k = 0; k < c.k; ++k)
+        if (from.q(k) != 0) K = k + 1;
       s.coefficients.resize(K);
-      for (std::size_t k = 0; k < K; ++k) s.coefficients[k] = sp.q(k);
+      for (std::size_t k = 0; k < K; ++k) s.coefficients[k] = from.q(k);
+    };
+    double best = d.direct.bits;
+    if (cut.bits < best) {
+      take(sp, cut);
       s.reference = d.reference;
       s.weight = d.weight;
+      best = cut.bits;
+    }
+    if (second.r != kNoReference) {
+      // Two references, kept if estimated smaller with the header bytes they add.
+      thread_local std::vector<double> y2, y2_tail;
+      thread_local std::vector<std::int64_t> dq2;
+      const Spectrum sp2 = residual(d, ref, second.weight, ref2, second.weight2, y2, dq2, y2_tail);
+      const Cutoff cut2 = choose_cutoff(sp2, N, d.step, d.bound, n, N);
+      const double header = 8.0 * (3 + (second.r >= 128) + (d.reference >= 128) + (weight_code(second.weight) == kWeightByteCode));
+      if (cut2.bits + header < best) {
+        take(sp2, cut2);
+        s.reference = d.reference;
+        s.weight = second.weight;
+        s.reference2 = second.r;
+        s.weight2 = second.weight2;
+      }
     }
   }
+  // The coefficients after the prediction, the reconstruction without corrections, the corrections, the bytes.
+  auto complete = [&](SegmentSymbols& sy, std::vector<std::int64_t>& qq, std::vector<double>& rc, std::vector<std::uint8_t>& bytes) {
+    rc.resize(N);
+    if (!segment_coefficients(sy, sy.reference == kNoReference ? std::span<const std::int64_t>() : ref,
+                              sy.reference2 == kNoReference ? std::span<const std::int64_t>() : ref2, qq)) {
+      // Out of the coefficient range (|q| >= 2^62, only for absurd steps): code directly.
+      sy.reference = kNoReference;
+      sy.weight = kWeightOne;
+      sy.reference2 = kNoReference;
+      sy.weight2 = 0;
+      sy.coefficients = d.qd;
+      qq = d.qd;
+    }
+    reconstruct(sy, qq, base_bound, n, rc);  // the decoder's routine, corrections still empty
+    const double corr_step = 2.0 * d.bound;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!valid[i]) continue;
+      const double r = x[i] - rc[i];
+      if (std::fabs(r) <= d.bound) continue;
+      const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
+      if (v != 0) sy.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
+    }
+    write_segment(sy, n, bytes, sy.reference != kNoReference ? ref_models : nullptr, final_models);
+  };
   thread_local std::vector<double> rec;
-  rec.resize(N);
-  if (!segment_coefficients(s, s.reference == kNoReference ? std::span<const std::int64_t>() : ref, q)) {
-    // Out of the coefficient range (|q| >= 2^62, only for absurd steps): code directly.
-    s.reference = kNoReference;
-    s.weight = kWeightOne;
-    s.coefficients = d.qd;
-    q = d.qd;
-  }
-  reconstruct(s, q, base_bound, n, rec);  // the decoder's routine, corrections still empty
-  const double corr_step = 2.0 * d.bound;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!valid[i]) continue;
-    const double r = x[i] - rec[i];
-    if (std::fabs(r) <= d.bound) continue;
-    const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
-    if (v != 0) s.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
-  }
-  write_segment(s, n, out);
+  complete(s, q, rec, out);
+  references = {s.reference, s.reference2};
   if (!decoded.empty() || stats) add_corrections(s, segment_bound(base_bound, s.bound_shift), n, rec);
   if (!decoded.empty()) std::copy(rec.begin(), rec.begin() + static_cast<std::ptrdiff_t>(n), decoded.begin());
   if (stats) {
@@ -613,7 +823,18 @@ class MocarcDct final : public Scheme {
       for (std::size_t y = c; drafts[y].reference != kNoReference; y = drafts[y].reference) ++depth[c];
     std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t z) { return depth[a] < depth[z]; });
     std::vector<std::vector<std::int64_t>> final_q(cs.n_channels);
+    std::vector<CorrectionModels> final_models(cs.n_channels);
     // One depth after the other; within a depth the segments are independent (their references are done).
+    // height[c]: the longest chain of first references ending at c (its descendants').
+    // true_depth[c]: the longest chain of references from c once encoded (with its second reference).
+    std::vector<std::size_t> height(cs.n_channels, 0), true_depth(cs.n_channels, 0);
+    for (std::size_t c : chans) {
+      std::size_t h = 0;
+      for (std::size_t y = c; drafts[y].reference != kNoReference; y = drafts[y].reference) {
+        ++h;
+        height[drafts[y].reference] = std::max(height[drafts[y].reference], h);
+      }
+    }
     for (std::size_t lo = 0; lo < order.size();) {
       std::size_t hi = lo;
       while (hi < order.size() && depth[order[hi]] == depth[order[lo]]) ++hi;
@@ -624,12 +845,30 @@ class MocarcDct final : public Scheme {
       seg.clear();
       const std::span<const std::int64_t> ref =
           d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
+      SecondReference second;
+      if (d.reference != kNoReference) {
+        thread_local std::vector<std::pair<std::size_t, std::span<const std::int64_t>>> cands;
+        cands.clear();
+        for (std::size_t r : chans)
+          if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !final_q[r].empty() &&
+              drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
+            cands.emplace_back(r, final_q[r]);
+        second = choose_second_reference(d, ref, d.weight, cands, d.likely);
+      }
+      const std::span<const std::int64_t> ref2 =
+          second.r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[second.r]);
+      std::array<std::size_t, 2> refs;
       const std::span<double> decoded =
           set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
       kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.x.data() + c * cs.n_frames + f0, n),
-                                                std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref,
+                                                std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref, second, ref2,
                                                 plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c],
-                                                decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0, axis);
+                                                decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0, axis,
+                                                d.reference == kNoReference ? nullptr : &final_models[d.reference], &final_models[c],
+                                                refs);
+      true_depth[c] = 0;
+      for (const std::size_t r : refs)
+        if (r != kNoReference) true_depth[c] = std::max(true_depth[c], true_depth[r] + 1);
       });
       lo = hi;
     }
@@ -845,12 +1084,14 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
   // Parsed segments of the current block, by channel: a reference is fetched and parsed once per block, whether
   // it was asked for or only predicts one that was (spec §3.1: a subset decode reads the references too).
   struct Parsed {
-    std::size_t block = kNoReference;     // the block this entry holds, kNoReference = none yet
-    std::size_t resolved = kNoReference;  // the block whose q is computed
+    std::size_t block = kNoReference;     // the block whose bytes this entry holds, kNoReference = none yet
+    std::size_t resolved = kNoReference;  // the block whose symbols and q are computed
+    std::vector<std::uint8_t> bytes;
     SegmentSymbols symbols;
     bool all_gap = false;
     std::vector<std::int64_t> q;          // spec §3.1: the coefficients, after the prediction
-    std::size_t chain = 0;                // spec §3.1: references from this segment to one without a reference
+    std::size_t chain = 0;                // spec §3.1: the longest path of references to a segment without one
+    CorrectionModels models;              // spec §5.2 (version 7): the final correction models
   };
   // Kept from call to call on this thread (decode_parallel makes one call per axis and block): the symbol and
   // coefficient vectors keep their memory instead of being allocated again for every part.
@@ -861,24 +1102,41 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
     return verification_error("mocarc-dct: segment (channel " + std::to_string(c) + ", block " + std::to_string(b) +
                               "): " + what);
   };
-  auto parse = [&](std::size_t c, std::size_t b, std::size_t n) -> Status {
-    Parsed& p = parsed[c];
-    if (p.block == b) return {};
-    auto bytes = fetch(c, b);
-    if (!bytes) return bytes.error();
-    Status st = read_segment(*bytes, n, p.symbols, p.all_gap, chk->version);
-    if (!st) return segment_error(c, b, st.error().message);
-    p.block = b;
-    return {};
-  };
-  // The coefficients of segment (c, b), `links` references away from the segment asked for (spec §3.1).
+  const std::int64_t version = chk->version;
+  // The coefficients of segment (c, b), `links` references away from the segment asked for (spec §3.1). Each
+  // segment is fetched once per block. Version 7: its header's references are resolved before its body is read
+  // (the body starts from the first reference's correction models, spec §5.2); before, the body is read first.
   auto resolve = [&](auto& self, std::size_t c, std::size_t b, std::size_t n, std::size_t links) -> Status {
-    MOCARC_TRY(parse(c, b, n));
     Parsed& p = parsed[c];
     // spec §3.1: a chain has at most kMaxReferenceDepth links; a cycle recurses until it is too long.
     if (links > kMaxReferenceDepth || (p.resolved == b && links + p.chain > kMaxReferenceDepth))
       return segment_error(c, b, "chain of references is longer than " + std::to_string(kMaxReferenceDepth) + " (or a cycle)");
     if (p.resolved == b) return {};
+    if (p.block != b) {
+      auto bytes = fetch(c, b);
+      if (!bytes) return bytes.error();
+      p.bytes = std::move(*bytes);
+      p.block = b;
+    }
+    auto reference = [&](std::size_t r, const char* which) -> Status {
+      if (r >= L.n_channels || r == c) return segment_error(c, b, std::string(which) + " channel " + std::to_string(r) + " is invalid");
+      return self(self, r, b, n, links + 1);
+    };
+    Status st;
+    if (version >= 7) {
+      SegmentSymbols head;
+      st = read_segment_references(p.bytes, head, p.all_gap, version);
+      if (!st) return segment_error(c, b, st.error().message);
+      if (head.reference != kNoReference) MOCARC_TRY(reference(head.reference, "reference"));
+      if (head.reference2 != kNoReference) MOCARC_TRY(reference(head.reference2, "second reference"));
+      const CorrectionModels* init = head.reference != kNoReference ? &parsed[head.reference].models : nullptr;
+      st = read_segment(p.bytes, n, p.symbols, p.all_gap, version, init, &p.models);
+      if (!st) return segment_error(c, b, st.error().message);
+    } else {
+      st = read_segment(p.bytes, n, p.symbols, p.all_gap, version);
+      if (!st) return segment_error(c, b, st.error().message);
+      if (!p.all_gap && p.symbols.reference != kNoReference) MOCARC_TRY(reference(p.symbols.reference, "reference"));
+    }
     if (p.all_gap) {
       if (links > 0) return segment_error(c, b, "an all-gap segment is a reference");
       p.q.clear();
@@ -886,15 +1144,19 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
       p.resolved = b;
       return {};
     }
-    std::span<const std::int64_t> ref_q;
+    std::span<const std::int64_t> ref_q, ref2_q;
     p.chain = 0;
     if (const std::size_t r = p.symbols.reference; r != kNoReference) {
-      if (r >= L.n_channels || r == c) return segment_error(c, b, "reference channel " + std::to_string(r) + " is invalid");
-      MOCARC_TRY(self(self, r, b, n, links + 1));
       ref_q = parsed[r].q;
       p.chain = parsed[r].chain + 1;
     }
-    Status st = segment_coefficients(p.symbols, ref_q, p.q);
+    if (const std::size_t r = p.symbols.reference2; r != kNoReference) {
+      ref2_q = parsed[r].q;
+      p.chain = std::max(p.chain, parsed[r].chain + 1);
+    }
+    if (links + p.chain > kMaxReferenceDepth)
+      return segment_error(c, b, "chain of references is longer than " + std::to_string(kMaxReferenceDepth) + " (or a cycle)");
+    st = segment_coefficients(p.symbols, ref_q, ref2_q, p.q);
     if (!st) return segment_error(c, b, st.error().message);
     p.resolved = b;
     return {};

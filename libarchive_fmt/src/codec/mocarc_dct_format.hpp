@@ -5,6 +5,7 @@
 #include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <initializer_list>
 #include <limits>
 #include <span>
@@ -15,7 +16,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 6;       // spec §2: params "version" (3, 4 and 5 are decoded too, spec §9)
+inline constexpr std::int64_t kFormatVersion = 7;       // spec §2: params "version" (3 to 6 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -31,15 +32,24 @@ inline std::size_t encoder_block_frames(std::size_t n_frames) {
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)
-// spec §3 (version 6): the header byte. Bit 7: bound_shift and step_code follow (else 0 and kDefaultStepCode);
+// spec §3 (version 7): the header byte. Bit 7: bound_shift and step_code follow (else 0 and kDefaultStepCode);
 // bits 0-2: the weight code (0: no reference; 1-5: a reference with weight kCodedWeights[code]; 6: a reference
-// with a weight byte); bits 3-6 are 0.
+// with a weight byte); bit 3: a second reference follows (version 7; only with a first one); bits 4-6 are 0
+// (version 6: bits 3-6).
 inline constexpr std::uint8_t kHeaderExplicitStep = 0x80;
-inline constexpr std::uint8_t kHeaderReserved = 0x78;
+inline constexpr std::uint8_t kHeaderSecondReference = 0x08;
+inline constexpr std::uint8_t kHeaderReserved = 0x70;
+inline constexpr std::uint8_t kHeaderReservedV6 = 0x78;
 inline constexpr std::uint8_t kHeaderWeightMask = 0x07;
 inline constexpr unsigned kDefaultStepCode = kStepCodeBias + 20;  // step = 2^(5/4) bound, mocarc's choice (spec §3)
 inline constexpr unsigned kCodedWeights[6] = {0, 16, 8, 12, 14, 18};  // index: weight code 1-5 (0: no reference)
 inline constexpr unsigned kWeightByteCode = 6;
+// spec §3: the header byte's weight code of a reference with weight w (kWeightByteCode: a weight byte).
+inline unsigned weight_code(unsigned w) {
+  for (unsigned c = 1; c < kWeightByteCode; ++c)
+    if (kCodedWeights[c] == w) return c;
+  return kWeightByteCode;
+}
 inline constexpr std::size_t kMaxBlockFrames = 1u << 20; // spec §2: a decoder may reject larger blocks
 // spec §3.1: inter-channel prediction. A segment may name a reference channel of the same block; its
 // coefficients are q[k] = pred[k] + d[k], pred[k] = (w * q_ref[k] + 2^(kWeightShift-1)) >> kWeightShift.
@@ -73,6 +83,14 @@ struct Models {
   std::uint16_t gap_run[kGammaLen];           // gap prefix when the previous correction directly followed its predecessor
   std::uint16_t rest_msb[kRestRows][kMsbLengths];  // first bit below the leading 1 of |q| - 2, by row and prefix length
   void reset();
+};
+
+// spec §5.2 (version 7): the correction models, which a predicted segment starts from its (first) reference's
+// final ones.
+struct CorrectionModels {
+  std::uint16_t ncorr[kGammaLen], gap[kGammaLen], cmag[kGammaLen], csign[3], gap_run[kGammaLen];
+  void save(const Models& m);
+  void load(Models& m) const;
 };
 
 // spec §6.1: band of coefficient index k >= 1.
@@ -134,22 +152,45 @@ struct SegmentSymbols {
   unsigned step_code = kStepCodeBias;
   std::size_t reference = kNoReference;            // spec §3.1: channel whose coefficients predict these, or none
   unsigned weight = kWeightOne;                    // spec §3.1: prediction weight w (1..255), w / 16
+  std::size_t reference2 = kNoReference;           // spec §3.1 (version 7): a second reference channel, or none
+  int weight2 = 0;                                 // spec §3.1: its weight w2 (-128..127, not 0), w2 / 16
   std::vector<std::int64_t> coefficients;          // K coded values: q, or the residual d = q - pred if predicted
   std::vector<std::pair<std::uint32_t, std::int64_t>> corrections;  // (frame in block, value), increasing frames
 };
 
 // Entropy-codes `s` for a block of n frames (spec §4–6). Appends to out.
-void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out);
+// init: the correction models to start from (version 7: the reference's final ones for a predicted segment;
+// nullptr: the table's); final_models, if not null, receives the segment's final correction models.
+void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out,
+                   const CorrectionModels* init = nullptr, CorrectionModels* final_models = nullptr);
 // The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of Models'
 // fields): counts[i][b] += 1 for every decision b with model i. What the initial table is trained from
 // (bench/mocarc_train_init.cpp). counts must have sizeof(Models) / 2 entries.
-void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts);
+// count_corrections = false leaves out the correction models' decisions (version 7: a predicted segment starts
+// them from its reference's, not from the table).
+void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts,
+                      bool count_corrections = true);
 // The number of direct bits of `s` (spec §5.3: the raw part holds ceil(direct_bits / 8) bytes).
 std::size_t direct_bits(const SegmentSymbols& s);
 // Parses a segment of bitstream `version` (kOldestVersion..kFormatVersion) for a block of n frames. all_gap is
 // set for a block without valid samples.
+// Version 7: a segment with a reference needs `init`, the final correction models of its (first) reference
+// (read_segment's final_models of that segment); final_models, if not null, receives this segment's.
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
-                    std::int64_t version = kFormatVersion);
+                    std::int64_t version = kFormatVersion, const CorrectionModels* init = nullptr,
+                    CorrectionModels* final_models = nullptr);
+// The references of a segment from its header alone (version 7: what must be read before it), in s.reference
+// and s.reference2 (none for versions before 7, whose segments read_segment decodes alone).
+Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap,
+                               std::int64_t version = kFormatVersion);
+// The segments of one block of n frames, segment(c) giving channel c's bytes (c < n_channels), parsed in an order
+// where each comes after its references (version 7, spec §5.2); q[c] gets each segment's coefficients after its
+// prediction (spec §3.1), all_gap[c] whether it is all-gap; models, if not null, each segment's final correction
+// models (version 7: where a segment with reference r starts, (*models)[r]).
+Status read_block_segments(const std::function<std::span<const std::uint8_t>(std::size_t)>& segment, std::size_t n_channels,
+                           std::size_t n, std::int64_t version, std::vector<SegmentSymbols>& s,
+                           std::vector<std::vector<std::int64_t>>& q, std::vector<char>& all_gap,
+                           std::vector<CorrectionModels>* models = nullptr);
 
 // spec §3.1: pred[k] = (w * ref[k] + 8) >> 4 (floor), in exact integer arithmetic (|w * ref| < 2^70).
 __extension__ using Int128 = __int128;  // GCC and clang
@@ -158,6 +199,10 @@ inline Int128 predict_coefficient(std::int64_t ref, unsigned weight) {
   if (ref < kFast && ref > -kFast) return (ref * static_cast<std::int64_t>(weight) + (1 << (kWeightShift - 1))) >> kWeightShift;
   return (static_cast<Int128>(ref) * weight + (1 << (kWeightShift - 1))) >> kWeightShift;  // arithmetic shift
 }
+// spec §3.1 (version 7), two references: pred[k] = (w * ref[k] + w2 * ref2[k] + 8) >> 4 (|sum| < 2^71).
+inline Int128 predict_coefficient(std::int64_t ref, unsigned weight, std::int64_t ref2, int weight2) {
+  return (static_cast<Int128>(ref) * weight + static_cast<Int128>(ref2) * weight2 + (1 << (kWeightShift - 1))) >> kWeightShift;
+}
 // The same as a double (the encoder's residuals): through int64 where it fits, the same rounding as from
 // __int128 without libgcc's __floattidf (17 % of the encoder's residual() in callgrind on choreonet/15).
 inline double predict_coefficient_double(std::int64_t ref, unsigned weight) {
@@ -165,9 +210,13 @@ inline double predict_coefficient_double(std::int64_t ref, unsigned weight) {
   constexpr Int128 kLo = std::numeric_limits<std::int64_t>::min(), kHi = std::numeric_limits<std::int64_t>::max();
   return v >= kLo && v <= kHi ? static_cast<double>(static_cast<std::int64_t>(v)) : static_cast<double>(v);
 }
-// spec §3.1: the coefficients of a segment, q[k] = pred[k] + d[k] for k < max(K, K_ref) (q = d without a
-// reference). ref_q is the reference segment's q (empty without one). Fails if some |q[k]| >= 2^62.
-Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q);
+// spec §3.1: the coefficients of a segment, q[k] = pred[k] + d[k] for k < max(K, K_ref, K_ref2) (q = d without
+// a reference). ref_q and ref2_q are the reference segments' q (empty without them). Fails if some |q[k]| >= 2^62.
+Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
+                            std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q);
+inline Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q) {
+  return segment_coefficients(s, ref_q, {}, q);
+}
 
 // spec §7: x = IDCT(q * step) + 2 * bound * correction; N = transform_length(n) values, out.size() >= N, with
 // q the segment's coefficients (segment_coefficients). The one reconstruction routine: the encoder measures

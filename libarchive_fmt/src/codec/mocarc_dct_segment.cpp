@@ -28,6 +28,21 @@ void Models::reset() {
   std::memcpy(static_cast<void*>(this), kInitProbs, sizeof(kInitProbs));
 }
 
+void CorrectionModels::save(const Models& m) {
+  std::memcpy(ncorr, m.ncorr, sizeof ncorr);
+  std::memcpy(gap, m.gap, sizeof gap);
+  std::memcpy(cmag, m.cmag, sizeof cmag);
+  std::memcpy(csign, m.csign, sizeof csign);
+  std::memcpy(gap_run, m.gap_run, sizeof gap_run);
+}
+void CorrectionModels::load(Models& m) const {
+  std::memcpy(m.ncorr, ncorr, sizeof ncorr);
+  std::memcpy(m.gap, gap, sizeof gap);
+  std::memcpy(m.cmag, cmag, sizeof cmag);
+  std::memcpy(m.csign, csign, sizeof csign);
+  std::memcpy(m.gap_run, gap_run, sizeof gap_run);
+}
+
 std::size_t transform_length(std::size_t n) {
   for (std::size_t m = std::max<std::size_t>(n, 1);; ++m)
     if (is_transform_length(m)) return m;
@@ -203,7 +218,11 @@ template <class Coder>
 struct ModelBitCounter {
   const std::uint16_t* base;
   std::span<std::array<std::uint64_t, 2>> counts;
-  void encode_bit(std::uint16_t& p, unsigned bit) { ++counts[static_cast<std::size_t>(&p - base)][bit != 0]; }
+  std::size_t skip_from = 0, skip_to = 0;  // model indices [skip_from, skip_to) not counted
+  void encode_bit(std::uint16_t& p, unsigned bit) {
+    const auto i = static_cast<std::size_t>(&p - base);
+    if (i < skip_from || i >= skip_to) ++counts[i][bit != 0];
+  }
   void encode_direct(std::uint64_t, unsigned) {}
 };
 // direct_bits' coder: counts the direct bits only.
@@ -215,32 +234,34 @@ struct DirectBitCounter {
 
 }  // namespace
 
-namespace {
-// spec §3 (version 6): the header byte's weight code of a reference with weight w (kWeightByteCode: a weight byte).
-unsigned weight_code(unsigned w) {
-  for (unsigned c = 1; c < kWeightByteCode; ++c)
-    if (kCodedWeights[c] == w) return c;
-  return kWeightByteCode;
-}
-}  // namespace
 
-void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out) {
+void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out, const CorrectionModels* init,
+                   CorrectionModels* final_models) {
   // spec §3: the header byte, bound_shift and step_code unless they are 0 and the default, the reference channel
   // (LEB128) and, when its weight has no code, the weight byte.
   const bool explicit_step = s.bound_shift != 0 || s.step_code != kDefaultStepCode;
+  // Version 7: a second reference (with a first one) sets header bit 3 and follows as its channel (LEB128) and
+  // its weight (a two's-complement byte).
   const unsigned wc = s.reference == kNoReference ? 0 : weight_code(s.weight);
-  out.push_back(static_cast<std::uint8_t>((explicit_step ? kHeaderExplicitStep : 0) | wc));
+  const bool second = s.reference != kNoReference && s.reference2 != kNoReference;
+  out.push_back(static_cast<std::uint8_t>((explicit_step ? kHeaderExplicitStep : 0) | (second ? kHeaderSecondReference : 0) | wc));
   if (explicit_step) {
     out.push_back(static_cast<std::uint8_t>(s.bound_shift));
     out.push_back(static_cast<std::uint8_t>(s.step_code));
   }
   if (s.reference != kNoReference) put_leb128(out, s.reference);
   if (wc == kWeightByteCode) out.push_back(static_cast<std::uint8_t>(s.weight));
+  if (second) {
+    put_leb128(out, s.reference2);
+    out.push_back(static_cast<std::uint8_t>(static_cast<std::int8_t>(s.weight2)));
+  }
   (void)n;
   Models m;
   m.reset();
+  if (init) init->load(m);
   RangeEncoder rc;
   code_symbols(s, m, rc);
+  if (final_models) final_models->save(m);
   // spec §3.2: the range-coded part, then the raw part's bytes from its last to its first (the decoder reads the
   // raw part backwards from the segment's end).
   const std::vector<std::uint8_t>& range_part = rc.finish();
@@ -249,11 +270,17 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
   out.insert(out.end(), raw_part.rbegin(), raw_part.rend());
 }
 
-void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts) {
+void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts,
+                      bool count_corrections) {
   (void)n;
   Models m;
   m.reset();
-  ModelBitCounter c{reinterpret_cast<const std::uint16_t*>(&m), counts};
+  const auto* base = reinterpret_cast<const std::uint16_t*>(&m);
+  ModelBitCounter c{base, counts};
+  if (!count_corrections) {  // ncorr ... gap_run: one run of the flat order (spec §5.2)
+    c.skip_from = static_cast<std::size_t>(m.ncorr - base);
+    c.skip_to = static_cast<std::size_t>(m.gap_run + kGammaLen - base);
+  }
   code_symbols(s, m, c);
 }
 
@@ -366,14 +393,14 @@ Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m) {
 
 namespace {
 
-// spec §3 and §3.2 (version 6): the header byte, its optional fields, then the body: the range-coded part from its
-// start, the raw part from its end.
-Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s) {
+// spec §3 (versions 6 and 7): the header byte and its optional fields; pos: where the body starts.
+Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, std::int64_t version, std::size_t& pos) {
   const std::uint8_t h = bytes[0];
-  if ((h & kHeaderReserved) != 0) return verification_error("mocarc-dct segment: reserved header bits are set");
+  if ((h & (version >= 7 ? kHeaderReserved : kHeaderReservedV6)) != 0)
+    return verification_error("mocarc-dct segment: reserved header bits are set");
   const unsigned wc = h & kHeaderWeightMask;
   if (wc > kWeightByteCode) return verification_error("mocarc-dct segment: weight code 7 is reserved");
-  std::size_t pos = 1;
+  pos = 1;
   s.bound_shift = 0;
   s.step_code = kDefaultStepCode;
   if ((h & kHeaderExplicitStep) != 0) {
@@ -396,20 +423,64 @@ Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, Segme
       s.weight = kCodedWeights[wc];
     }
   }
+  s.reference2 = kNoReference;
+  s.weight2 = 0;
+  if ((h & kHeaderSecondReference) != 0) {
+    if (wc == 0) return verification_error("mocarc-dct segment: a second reference without a first");
+    std::string what;
+    const std::optional<std::uint64_t> r = get_leb128(bytes, pos, what);
+    if (!r) return verification_error("mocarc-dct segment: second reference channel " + what);
+    s.reference2 = static_cast<std::size_t>(*r);
+    if (s.reference2 == s.reference) return verification_error("mocarc-dct segment: both references are the same channel");
+    if (pos >= bytes.size() || bytes[pos] == 0)
+      return verification_error("mocarc-dct segment: second prediction weight is 0 or missing");
+    s.weight2 = static_cast<std::int8_t>(bytes[pos++]);
+  }
   if (pos >= bytes.size()) return verification_error("mocarc-dct segment has no body");
+  return {};
+}
+
+// spec §3 and §3.2 (versions 6 and 7): the header, then the body: the range-coded part from its start, the raw
+// part from its end. Version 7: a predicted segment starts its correction models from `init` (spec §5.2).
+Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, std::int64_t version,
+                       const CorrectionModels* init, CorrectionModels* final_models) {
+  std::size_t pos = 0;
+  MOCARC_TRY(read_header_v6(bytes, s, version, pos));
   const std::span<const std::uint8_t> body = bytes.subspan(pos);
   Models m;
   m.reset();
-  return read_body<ContextsV4>(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
+  if (version >= 7 && s.reference != kNoReference) {
+    if (!init) return verification_error("mocarc-dct segment: its reference's correction models were not given");
+    init->load(m);
+  }
+  Status st = read_body<ContextsV4>(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
+  if (st && final_models) final_models->save(m);
+  return st;
 }
 
 }  // namespace
 
+Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap, std::int64_t version) {
+  all_gap = false;
+  s.reference = s.reference2 = kNoReference;
+  if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
+  if (bytes[0] == kAllGapSegment) {
+    if (bytes.size() != 1) return verification_error("mocarc-dct all-gap segment has trailing bytes");
+    all_gap = true;
+    return {};
+  }
+  if (version < 7) return {};  // no correction models from the references: read_segment alone decodes them
+  std::size_t pos = 0;
+  return read_header_v6(bytes, s, version, pos);
+}
+
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
-                    std::int64_t version) {
+                    std::int64_t version, const CorrectionModels* init, CorrectionModels* final_models) {
   all_gap = false;
   s.coefficients.clear();
   s.corrections.clear();
+  s.reference2 = kNoReference;
+  s.weight2 = 0;
   if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
   if (bytes[0] == kAllGapSegment) {
     // spec §3: an all-gap block is exactly one byte.
@@ -417,7 +488,7 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     all_gap = true;
     return {};
   }
-  if (version >= 6) return read_segment_v6(bytes, n, s);
+  if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models);
   // spec §9: at least 4 bytes in version 5 (an empty range-coded part reads as zeros), 7 before.
   if (bytes.size() < (version >= 5 ? 4u : 7u)) return verification_error("mocarc-dct segment is shorter than its header");
   s.bound_shift = bytes[0];
@@ -459,28 +530,100 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   return read_body<ContextsV3>(RangeDecoderV4(body.data(), body.size()), n, s, m);
 }
 
-Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q) {
+Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
+                            std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
   q.assign(s.coefficients.begin(), s.coefficients.end());
   if (s.reference == kNoReference) return {};
-  // spec §3.1: q[k] = pred[k] + d[k] for k < max(K, K_ref); d[k] = 0 for k >= K, pred[k] = 0 for k >= K_ref.
-  if (q.size() < ref_q.size()) q.resize(ref_q.size(), 0);
-  // The usual case in 64 bits: with -2^54 <= ref_q[k] < 2^54 and -2^60 <= d[k] < 2^60, |w * ref_q[k]| < 2^62,
-  // |pred[k]| < 2^58 and |q[k]| < 2^62, so neither the 128-bit product nor the range check per coefficient is
-  // needed. (x + 2^j) >> (j + 1), unsigned, is 0 exactly for -2^j <= x < 2^j: an OR over the coefficients, no branch.
+  if (s.reference2 == kNoReference) ref2_q = {};
+  // spec §3.1: q[k] = pred[k] + d[k] for k < max(K, K_ref, K_ref2); d[k] = 0 for k >= K, a reference's q[k] = 0
+  // beyond its K.
+  const std::size_t P = std::max(ref_q.size(), ref2_q.size());
+  if (q.size() < P) q.resize(P, 0);
+  // The usual case in 64 bits: with -2^54 <= ref_q[k], ref2_q[k] < 2^54 and -2^60 <= d[k] < 2^60,
+  // |w * ref_q[k] + w2 * ref2_q[k]| < 2^62 + 2^61, |pred[k]| < 2^59 and |q[k]| < 2^62, so neither the 128-bit
+  // product nor the range check per coefficient is needed. (x + 2^j) >> (j + 1), unsigned, is 0 exactly for
+  // -2^j <= x < 2^j: an OR over the coefficients, no branch.
   std::uint64_t out_of_range = 0;
   for (std::int64_t r : ref_q) out_of_range |= (static_cast<std::uint64_t>(r) + (std::uint64_t{1} << 54)) >> 55;
+  for (std::int64_t r : ref2_q) out_of_range |= (static_cast<std::uint64_t>(r) + (std::uint64_t{1} << 54)) >> 55;
   for (std::int64_t d : q) out_of_range |= (static_cast<std::uint64_t>(d) + (std::uint64_t{1} << 60)) >> 61;
+  const auto w = static_cast<std::int64_t>(s.weight);
   if (out_of_range == 0) {
-    const auto w = static_cast<std::int64_t>(s.weight);
-    for (std::size_t k = 0; k < ref_q.size(); ++k) q[k] += (ref_q[k] * w + (1 << (kWeightShift - 1))) >> kWeightShift;
+    if (ref2_q.empty()) {
+      for (std::size_t k = 0; k < ref_q.size(); ++k) q[k] += (ref_q[k] * w + (1 << (kWeightShift - 1))) >> kWeightShift;
+      return {};
+    }
+    const auto w2 = static_cast<std::int64_t>(s.weight2);
+    for (std::size_t k = 0; k < P; ++k) {
+      const std::int64_t a = k < ref_q.size() ? ref_q[k] : 0, b = k < ref2_q.size() ? ref2_q[k] : 0;
+      q[k] += (a * w + b * w2 + (1 << (kWeightShift - 1))) >> kWeightShift;
+    }
     return {};
   }
-  for (std::size_t k = 0; k < ref_q.size(); ++k) {
-    const Int128 v = q[k] + predict_coefficient(ref_q[k], s.weight);
+  for (std::size_t k = 0; k < P; ++k) {
+    const std::int64_t a = k < ref_q.size() ? ref_q[k] : 0, b = k < ref2_q.size() ? ref2_q[k] : 0;
+    const Int128 v = q[k] + predict_coefficient(a, s.weight, b, ref2_q.empty() ? 0 : s.weight2);
     if (v >= kMaxCoefficient || v <= -kMaxCoefficient)
       return verification_error("mocarc-dct segment: predicted coefficient out of range");
     q[k] = static_cast<std::int64_t>(v);
   }
+  return {};
+}
+
+Status read_block_segments(const std::function<std::span<const std::uint8_t>(std::size_t)>& segment, std::size_t n_channels,
+                           std::size_t n, std::int64_t version, std::vector<SegmentSymbols>& s,
+                           std::vector<std::vector<std::int64_t>>& q, std::vector<char>& all_gap,
+                           std::vector<CorrectionModels>* models_out) {
+  s.assign(n_channels, SegmentSymbols{});
+  q.assign(n_channels, {});
+  all_gap.assign(n_channels, 0);
+  std::vector<CorrectionModels> own;
+  std::vector<CorrectionModels>& models = models_out ? *models_out : own;
+  models.assign(n_channels, CorrectionModels{});
+  std::vector<char> state(n_channels, 0);  // 0 not read, 1 being read, 2 read
+  auto error = [](std::size_t c, const std::string& what) {
+    return verification_error("mocarc-dct: segment of channel " + std::to_string(c) + ": " + what);
+  };
+  auto read = [&](auto& self, std::size_t c) -> Status {
+    if (state[c] == 2) return {};
+    if (state[c] == 1) return error(c, "its references form a cycle");
+    state[c] = 1;
+    const std::span<const std::uint8_t> bytes = segment(c);
+    bool gap = false;
+    auto references_first = [&](const SegmentSymbols& head) -> Status {
+      for (const std::size_t r : {head.reference, head.reference2})
+        if (r != kNoReference) {
+          if (r >= n_channels || r == c) return error(c, "reference channel " + std::to_string(r) + " is invalid");
+          MOCARC_TRY(self(self, r));
+        }
+      return {};
+    };
+    Status st;
+    if (version >= 7) {  // the header's references, then the body with the first one's correction models
+      SegmentSymbols head;
+      st = read_segment_references(bytes, head, gap, version);
+      if (!st) return error(c, st.error().message);
+      MOCARC_TRY(references_first(head));
+      const CorrectionModels* init = head.reference != kNoReference ? &models[head.reference] : nullptr;
+      st = read_segment(bytes, n, s[c], gap, version, init, &models[c]);
+      if (!st) return error(c, st.error().message);
+    } else {
+      st = read_segment(bytes, n, s[c], gap, version);
+      if (!st) return error(c, st.error().message);
+      if (!gap) MOCARC_TRY(references_first(s[c]));
+    }
+    all_gap[c] = gap ? 1 : 0;
+    if (!gap) {
+      const std::size_t r = s[c].reference, r2 = s[c].reference2;
+      if ((r != kNoReference && all_gap[r]) || (r2 != kNoReference && all_gap[r2])) return error(c, "an all-gap segment is a reference");
+      st = segment_coefficients(s[c], r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(q[r]),
+                                r2 == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(q[r2]), q[c]);
+      if (!st) return error(c, st.error().message);
+    }
+    state[c] = 2;
+    return {};
+  };
+  for (std::size_t c = 0; c < n_channels; ++c) MOCARC_TRY(read(read, c));
   return {};
 }
 
