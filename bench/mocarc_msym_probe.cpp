@@ -442,7 +442,6 @@ struct Seg {
   SegmentSymbols sym;
   bool predicted = false;             // version 7: its correction models start from init (spec §5.2)
   CorrectionModels init{};
-  std::vector<std::int64_t> pred;     // version 7: the prediction, whose signs code the coefficients' (spec §6.2)
   std::vector<std::uint8_t> rc, raw;  // the probe's two streams
 };
 
@@ -501,7 +500,6 @@ int main(int argc, char** argv) {
           g.v4 = enc->segments[c * L.n_blocks + b];
           g.n = n;
           g.sym = std::move(sym[c]);
-          g.pred = prediction_of(g.sym, q[c]);
           g.predicted = g.sym.reference != kNoReference;
           if (g.predicted) g.init = models[g.sym.reference];
           segs.push_back(std::move(g));
@@ -559,7 +557,7 @@ int main(int argc, char** argv) {
       double t0 = now_s();
       bool all_gap = false;
       for (auto& g : segs)
-        if (!read_segment(g.v4, g.n, t, all_gap, kFormatVersion, g.predicted ? &g.init : nullptr, nullptr, g.pred)) return 1;
+        if (!read_segment(g.v4, g.n, t, all_gap, kFormatVersion, g.predicted ? &g.init : nullptr)) return 1;
       best_v4 = std::min(best_v4, now_s() - t0);
       t0 = now_s();
       ProbeModels ms;

@@ -55,9 +55,7 @@ int main(int argc, char** argv) {
           return 1;
         // A predicted segment's correction models start from its reference's (spec §5.2), not from the table.
         for (std::size_t c = 0; c < L.n_channels; ++c)
-          if (!all_gap[c])
-            detail::dct::count_model_bits(s[c], n, counts, s[c].reference == detail::dct::kNoReference,
-                                          detail::dct::prediction_of(s[c], q[c]));
+          if (!all_gap[c]) detail::dct::count_model_bits(s[c], n, counts, s[c].reference == detail::dct::kNoReference);
       }
     }
   }

@@ -27,13 +27,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   SegmentSymbols s;
   bool all_gap = false;
   CorrectionModels final_models;
-  // A prediction whose signs code the coefficients' signs (version 7, spec §6.2): a fixed stand-in.
-  static const std::vector<std::int64_t> pred = [] {
-    std::vector<std::int64_t> p(2048);
-    for (std::size_t k = 0; k < p.size(); ++k) p[k] = static_cast<std::int64_t>(k % 3) - 1;
-    return p;
-  }();
-  if (!read_segment(segment, n, s, all_gap, version, &table, &final_models, pred) || all_gap) return 0;
+  if (!read_segment(segment, n, s, all_gap, version, &table, &final_models) || all_gap) return 0;
   // The references' coefficients: the segment's own, as stand-ins of the same shape (spec §3.1).
   std::vector<std::int64_t> q;
   const std::vector<std::int64_t> ref = s.coefficients;

@@ -220,7 +220,6 @@ INIT_PROBS = [
     1270, 1413, 1390, 1489, 1024, 1024, 1365, 1280, 910, 1024, 647, 731, 1166, 1110, 997, 1123,
     1209, 1392, 1536, 1870, 1024, 1024, 1024, 683, 1024, 1170, 723, 983, 1004, 1193, 1075, 1049,
     1090, 1226, 1337, 1422,
-    1097, 1087, 1081, 1059, 1115, 1081, 1089, 1097, 1065, 1049, 1047, 1055, 1040, 1012, 952, 793,
 ]
 
 # spec §9: version 3's table (its Appendix A), for the archives written with it.
@@ -299,7 +298,6 @@ def _layout(version):
              ("cmag", GAMMA_LEN), ("csign", 3), ("gap_run", GAMMA_LEN)]
     if version >= 4:
         sizes.append(("rest_msb", REST_ROWS * MSB_LENGTHS))
-        sizes.append(("psign", BANDS))   # version 7 (versions 4 to 6 never use it)
     off, o = {}, 0
     for name, size in sizes:
         off[name] = o
@@ -597,11 +595,11 @@ def parse_header(data, version=VERSION):
 CORRECTION_MODELS = slice(OFFSET["ncorr"], OFFSET["gap_run"] + GAMMA_LEN)
 
 
-def parse_segment(data, n, version=VERSION, init_corrections=None, pred=None):
+def parse_segment(data, n, version=VERSION, init_corrections=None):
     """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block.
 
-    Version 7, a segment with a reference: init_corrections, its first reference's final correction models
-    (that segment's seg["correction_models"]); pred, its prediction pred[k] of §3.1 (§6.2: the signs)."""
+    init_corrections: version 7, a segment with a reference: its first reference's final correction models
+    (that segment's seg["corrections_models"])."""
     data = bytes(data)
     if len(data) == 0:
         raise ValueError("segment is empty")
@@ -644,7 +642,6 @@ def parse_segment(data, n, version=VERSION, init_corrections=None, pred=None):
         if init_corrections is None:
             raise ValueError("a predicted segment needs its reference's correction models")
         probs[CORRECTION_MODELS] = init_corrections
-    pred = pred if version >= 7 and seg["reference"] is not None and pred is not None else []
     N = transform_length(n)
     K = _gamma(rc, probs, off["count"]) - 1                            # spec §4
     if K > N:
@@ -663,11 +660,7 @@ def parse_segment(data, n, version=VERSION, init_corrections=None, pred=None):
         band, cls, row = coefficient_band(k), min(magnitude_class(csum), classes - 1), rest_row(csum)
         a = 0
         if rc.bit(probs, off["zero"] + band * classes + cls):
-            p = pred[k] if k < len(pred) else 0
-            if p != 0:                                                    # spec §6.2 (version 7)
-                neg = bool(rc.bit(probs, off["psign"] + band)) != (p < 0)
-            else:
-                neg = rc.direct(1)
+            neg = rc.direct(1)
             g = min(band // 4, 3) * classes + cls
             a = 1
             if rc.bit(probs, off["gt1"] + g):
@@ -735,19 +728,8 @@ def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
         if ref is None:
             raise ValueError("reference channel %d is all-gap" % r)
         resolved.append((ref, ref_q, ref_chain))
-    pred = []
-    if resolved:                                                          # spec §3.1: the prediction
-        qa = resolved[0][1]
-        qb = resolved[1][1] if len(resolved) > 1 else []
-        w, w2 = (head if version >= 7 else seg)["weight"], (head if version >= 7 else seg)["weight2"]
-        for k in range(max(len(qa), len(qb))):                            # exact integers (Python's are unbounded)
-            a = qa[k] if k < len(qa) else 0
-            b = qb[k] if k < len(qb) else 0
-            pred.append((w * a + w2 * b + (1 << (WEIGHT_SHIFT - 1))) >> WEIGHT_SHIFT)
-            if version >= 7 and abs(pred[k]) >= MAX_MAGNITUDE:
-                raise ValueError("prediction out of range")
     if version >= 7:
-        seg = parse_segment(data, n, version, resolved[0][0]["correction_models"] if resolved else None, pred)
+        seg = parse_segment(data, n, version, resolved[0][0]["correction_models"] if resolved else None)
     if seg is None:
         if channel is not None:
             cache[channel] = (None, [], 0)
@@ -756,11 +738,18 @@ def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
     if links + chain > MAX_REFERENCE_DEPTH:
         raise ValueError("chain of references is longer than %d" % MAX_REFERENCE_DEPTH)
     q = list(seg["d"])
-    q += [0] * max(0, len(pred) - len(q))
-    for k, v in enumerate(pred):                                          # q = pred + d
-        q[k] += v
-        if abs(q[k]) >= MAX_MAGNITUDE:
-            raise ValueError("predicted coefficient out of range")
+    if resolved:
+        qa = resolved[0][1]
+        qb = resolved[1][1] if len(resolved) > 1 else []
+        w, w2 = seg["weight"], seg["weight2"]
+        m = max(len(qa), len(qb))
+        q += [0] * max(0, m - len(q))
+        for k in range(m):                                                # exact integers (Python's are unbounded)
+            a = qa[k] if k < len(qa) else 0
+            b = qb[k] if k < len(qb) else 0
+            q[k] += (w * a + w2 * b + (1 << (WEIGHT_SHIFT - 1))) >> WEIGHT_SHIFT
+            if abs(q[k]) >= MAX_MAGNITUDE:
+                raise ValueError("predicted coefficient out of range")
     if channel is not None:
         cache[channel] = (seg, q, chain)
     return seg, q, chain

@@ -274,8 +274,7 @@ TEST(MocarcDct, DamagedSegmentsAreErrors) {
                       [&](std::size_t c) { return std::span<const std::uint8_t>(enc->segments[c * L.n_blocks + b]); },
                       L.n_channels, n, detail::dct::kFormatVersion, sym, q, all_gap)
                       .ok());
-      const std::size_t c = s / L.n_blocks;
-      raw_at = good.size() - (detail::dct::direct_bits(sym[c], detail::dct::prediction_of(sym[c], q[c])) + 7) / 8;
+      raw_at = good.size() - (detail::dct::direct_bits(sym[s / L.n_blocks]) + 7) / 8;
     }
     // Truncations and extensions: almost all detected (the raw part is read from the end, so a cut or an added byte
     // moves every direct bit, and the range-coded part must end where the raw part begins, spec §4 step 7).
@@ -635,12 +634,9 @@ TEST(MocarcDct, SegmentHeadersReadBack) {
               s.coefficients = {-4000, 0, 12, -1, 0, 0, 3};
               s.corrections = {{7, 1}, {8, -2}, {100, 1}};
               const CorrectionModels* models = ref == kNoReference ? nullptr : &init;
-              // The prediction's signs code the coefficients' where it is not 0 (spec §6.2).
-              const std::vector<std::int64_t> pred = ref == kNoReference ? std::vector<std::int64_t>{}
-                                                                         : std::vector<std::int64_t>{5, 0, -3, 2, 0, 0, -7};
               std::vector<std::uint8_t> bytes;
               CorrectionModels written;
-              write_segment(s, 400, bytes, models, &written, pred);
+              write_segment(s, 400, bytes, models, &written);
               const bool coded = weight == 16 || weight == 12 || weight == 18;
               const std::size_t header = 1 + (shift != 0 || step != kDefaultStepCode ? 2 : 0) +
                                          (ref == kNoReference ? 0 : (ref < 128 ? 1 : 2) + (coded ? 0 : 1)) +
@@ -648,7 +644,7 @@ TEST(MocarcDct, SegmentHeadersReadBack) {
               SegmentSymbols r;
               bool all_gap = true;
               CorrectionModels read;
-              ASSERT_TRUE(read_segment(bytes, 400, r, all_gap, kFormatVersion, models, &read, pred).ok());
+              ASSERT_TRUE(read_segment(bytes, 400, r, all_gap, kFormatVersion, models, &read).ok());
               EXPECT_FALSE(all_gap);
               EXPECT_EQ(r.bound_shift, shift);
               EXPECT_EQ(r.step_code, step);
@@ -669,24 +665,10 @@ TEST(MocarcDct, SegmentHeadersReadBack) {
               body_only.step_code = kDefaultStepCode;
               body_only.reference = kNoReference;
               std::vector<std::uint8_t> plain;
-              body_only.reference2 = kNoReference;
-              write_segment(body_only, 400, plain);
-              if (ref == kNoReference) EXPECT_EQ(bytes.size(), header + plain.size() - 1);
+              write_segment(body_only, 400, plain, models);
+              EXPECT_EQ(bytes.size(), header + plain.size() - 1);
               EXPECT_EQ(plain[0], 0u);
               if (ref != kNoReference) {
-                // The same body as a segment without a reference whose signs are raw, read from the same models:
-                SegmentSymbols with_pred = body_only;
-                std::vector<std::uint8_t> same;
-                with_pred.reference = ref;  // (header differs; the body must be what the header announces)
-                write_segment(with_pred, 400, same, models, nullptr, pred);
-                EXPECT_EQ(std::vector<std::uint8_t>(same.end() - static_cast<std::ptrdiff_t>(bytes.size() - header), same.end()),
-                          std::vector<std::uint8_t>(bytes.begin() + static_cast<std::ptrdiff_t>(header), bytes.end()));
-                // Read with other signs of the prediction, the coefficients' signs come out otherwise (or it fails).
-                std::vector<std::int64_t> flipped = pred;
-                for (auto& v : flipped) v = -v;
-                SegmentSymbols other;
-                if (read_segment(bytes, 400, other, all_gap, kFormatVersion, models, nullptr, flipped).ok())
-                  EXPECT_NE(other.coefficients, s.coefficients);
                 // Without its reference's models it is not read; with the table's its corrections differ.
                 EXPECT_FALSE(read_segment(bytes, 400, r, all_gap).ok());
                 std::vector<std::uint8_t> from_table;

@@ -743,14 +743,7 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std
       const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
       if (v != 0) sy.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
     }
-    // spec §6.2 (version 7): the prediction's signs code the coefficients' signs.
-    thread_local std::vector<std::int64_t> pred;
-    pred.clear();
-    if (sy.reference != kNoReference) {
-      pred.assign(qq.begin(), qq.end());
-      for (std::size_t k = 0; k < std::min(pred.size(), sy.coefficients.size()); ++k) pred[k] -= sy.coefficients[k];
-    }
-    write_segment(sy, n, bytes, sy.reference != kNoReference ? ref_models : nullptr, final_models, pred);
+    write_segment(sy, n, bytes, sy.reference != kNoReference ? ref_models : nullptr, final_models);
   };
   thread_local std::vector<double> rec;
   complete(s, q, rec, out);
@@ -1137,19 +1130,7 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
       if (head.reference != kNoReference) MOCARC_TRY(reference(head.reference, "reference"));
       if (head.reference2 != kNoReference) MOCARC_TRY(reference(head.reference2, "second reference"));
       const CorrectionModels* init = head.reference != kNoReference ? &parsed[head.reference].models : nullptr;
-      // spec §6.2: the prediction, whose signs code the coefficients' (p.q holds it until the body is read).
-      if (!p.all_gap && head.reference != kNoReference) {
-        if (parsed[head.reference].all_gap || (head.reference2 != kNoReference && parsed[head.reference2].all_gap))
-          return segment_error(c, b, "an all-gap segment is a reference");
-        st = segment_prediction(head, parsed[head.reference].q,
-                                head.reference2 == kNoReference ? std::span<const std::int64_t>()
-                                                                : std::span<const std::int64_t>(parsed[head.reference2].q),
-                                p.q);
-        if (!st) return segment_error(c, b, st.error().message);
-      } else {
-        p.q.clear();
-      }
-      st = read_segment(p.bytes, n, p.symbols, p.all_gap, version, init, &p.models, p.q);
+      st = read_segment(p.bytes, n, p.symbols, p.all_gap, version, init, &p.models);
       if (!st) return segment_error(c, b, st.error().message);
     } else {
       st = read_segment(p.bytes, n, p.symbols, p.all_gap, version);
@@ -1175,8 +1156,7 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
     }
     if (links + p.chain > kMaxReferenceDepth)
       return segment_error(c, b, "chain of references is longer than " + std::to_string(kMaxReferenceDepth) + " (or a cycle)");
-    // Version 7: p.q holds the prediction already (computed for the signs, spec §6.2): q = pred + d.
-    st = version >= 7 ? add_coded_values(p.symbols, p.q) : segment_coefficients(p.symbols, ref_q, ref2_q, p.q);
+    st = segment_coefficients(p.symbols, ref_q, ref2_q, p.q);
     if (!st) return segment_error(c, b, st.error().message);
     p.resolved = b;
     return {};

@@ -2,7 +2,6 @@
 // One place for every number of the bitstream; the spec section is named beside each.
 #pragma once
 
-#include <algorithm>
 #include <bit>
 #include <cstddef>
 #include <cstdint>
@@ -83,7 +82,6 @@ struct Models {
   std::uint16_t csign[3];                     // correction sign differs from the previous one's, by distance 1, 2, >= 3
   std::uint16_t gap_run[kGammaLen];           // gap prefix when the previous correction directly followed its predecessor
   std::uint16_t rest_msb[kRestRows][kMsbLengths];  // first bit below the leading 1 of |q| - 2, by row and prefix length
-  std::uint16_t psign[kBands];                // version 7: sign of q[k] differs from the prediction's, by band
   void reset();
 };
 
@@ -163,28 +161,24 @@ struct SegmentSymbols {
 // Entropy-codes `s` for a block of n frames (spec §4–6). Appends to out.
 // init: the correction models to start from (version 7: the reference's final ones for a predicted segment;
 // nullptr: the table's); final_models, if not null, receives the segment's final correction models.
-// pred: version 7, the segment's prediction pred[k] of spec §3.1 (empty without a reference; 0 beyond its size),
-// whose signs code the signs of the coefficients (§6.2).
 void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out,
-                   const CorrectionModels* init = nullptr, CorrectionModels* final_models = nullptr,
-                   std::span<const std::int64_t> pred = {});
+                   const CorrectionModels* init = nullptr, CorrectionModels* final_models = nullptr);
 // The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of Models'
 // fields): counts[i][b] += 1 for every decision b with model i. What the initial table is trained from
 // (bench/mocarc_train_init.cpp). counts must have sizeof(Models) / 2 entries.
 // count_corrections = false leaves out the correction models' decisions (version 7: a predicted segment starts
 // them from its reference's, not from the table).
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts,
-                      bool count_corrections = true, std::span<const std::int64_t> pred = {});
+                      bool count_corrections = true);
 // The number of direct bits of `s` (spec §5.3: the raw part holds ceil(direct_bits / 8) bytes).
-std::size_t direct_bits(const SegmentSymbols& s, std::span<const std::int64_t> pred = {});
+std::size_t direct_bits(const SegmentSymbols& s);
 // Parses a segment of bitstream `version` (kOldestVersion..kFormatVersion) for a block of n frames. all_gap is
 // set for a block without valid samples.
 // Version 7: a segment with a reference needs `init`, the final correction models of its (first) reference
 // (read_segment's final_models of that segment); final_models, if not null, receives this segment's.
-// pred: the segment's prediction (spec §3.1, version 7: needed before its body, §6.2; segment_prediction).
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
                     std::int64_t version = kFormatVersion, const CorrectionModels* init = nullptr,
-                    CorrectionModels* final_models = nullptr, std::span<const std::int64_t> pred = {});
+                    CorrectionModels* final_models = nullptr);
 // The references of a segment from its header alone (version 7: what must be read before it), in s.reference
 // and s.reference2 (none for versions before 7, whose segments read_segment decodes alone).
 Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap,
@@ -223,21 +217,6 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
 inline Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q, std::vector<std::int64_t>& q) {
   return segment_coefficients(s, ref_q, {}, q);
 }
-// spec §3.1: the prediction pred[k] alone (the references and weights of `head`, its coded values ignored), for
-// k < max(K_ref, K_ref2); empty without a reference.
-Status segment_prediction(const SegmentSymbols& head, std::span<const std::int64_t> ref_q, std::span<const std::int64_t> ref2_q,
-                          std::vector<std::int64_t>& pred);
-// The prediction of a segment from its coefficients q and coded values (pred = q - d; empty without a reference).
-inline std::vector<std::int64_t> prediction_of(const SegmentSymbols& s, std::span<const std::int64_t> q) {
-  std::vector<std::int64_t> pred;
-  if (s.reference == kNoReference) return pred;
-  pred.assign(q.begin(), q.end());
-  for (std::size_t k = 0; k < std::min(pred.size(), s.coefficients.size()); ++k) pred[k] -= s.coefficients[k];
-  return pred;
-}
-// q = pred + d (spec §3.1): q holds the segment's prediction on entry (empty without a reference), its
-// coefficients on return. Fails if some |q[k]| >= 2^62.
-Status add_coded_values(const SegmentSymbols& s, std::vector<std::int64_t>& q);
 
 // spec §7: x = IDCT(q * step) + 2 * bound * correction; N = transform_length(n) values, out.size() >= N, with
 // q the segment's coefficients (segment_coefficients). The one reconstruction routine: the encoder measures

@@ -3,10 +3,7 @@
 // Trained by bench/train_init.sh (bench/mocarc_train_init.cpp): the encoder's adaptive decisions counted per
 // model (count_model_bits, every decision of every segment) on choreonet/14, choreonet/ll_lb_06_2 and
 // mocaprecovery/85_12 at 0.1, 0.5 and 1.0 mm: p = clamp(round(2048 (n0 + 1) / (n0 + n1 + 2)), 31, 2017); models
-// never used are 1024. Format v4 (2868 models: finer magnitude contexts, rest_msb); version 7 appended the 16
-// `psign` models, trained the same way on v7's encoder (the first 2868 values are v4's training, which versions 4
-// to 7 share: retraining them on v7's decisions gave 567679 -> 567622 codec bytes at 0.5 mm, 386583 -> 386727 at
-// 1.0 mm, nothing worth a second table).
+// never used are 1024. Format v4 (2868 models: finer magnitude contexts, rest_msb).
 // Part of the format: changing any value changes the bitstream.
 #pragma once
 
@@ -14,7 +11,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::uint16_t kInitProbs[2884] = {
+inline constexpr std::uint16_t kInitProbs[2868] = {
     31, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 1024, 228, 158, 205, 341, 228, 47,
     31, 40, 31, 31, 1024, 1024, 683, 1024, 205, 120, 45, 37, 59, 31, 1024, 1024,
     1024, 683, 683, 158, 49, 44, 31, 31, 1024, 1024, 1024, 683, 512, 186, 95, 59,
@@ -195,7 +192,6 @@ inline constexpr std::uint16_t kInitProbs[2884] = {
     1270, 1413, 1390, 1489, 1024, 1024, 1365, 1280, 910, 1024, 647, 731, 1166, 1110, 997, 1123,
     1209, 1392, 1536, 1870, 1024, 1024, 1024, 683, 1024, 1170, 723, 983, 1004, 1193, 1075, 1049,
     1090, 1226, 1337, 1422,
-    1097, 1087, 1081, 1059, 1115, 1081, 1089, 1097, 1065, 1049, 1047, 1055, 1040, 1012, 952, 793,
 };
 
 

@@ -3,7 +3,6 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
-#include <type_traits>
 #include <optional>
 #include <string>
 
@@ -161,7 +160,7 @@ namespace {
 // spec §4-§6: the symbols of a segment's body, through the range coder (write_segment) or the counter of
 // count_model_bits.
 template <class Coder>
-[[gnu::always_inline]] inline void code_symbols(const SegmentSymbols& s, Models& m, Coder& rc, std::span<const std::int64_t> pred) {
+[[gnu::always_inline]] inline void code_symbols(const SegmentSymbols& s, Models& m, Coder& rc) {
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
   if (K >= 1) {
@@ -180,10 +179,7 @@ template <class Coder>
     const std::uint64_t a = magnitude(q);
     rc.encode_bit(m.zero[band * kClasses + cls], a != 0);
     if (a != 0) {
-      // spec §6.2 (version 7): relative to the prediction's sign where it is not 0, else a direct bit.
-      const std::int64_t p = k < pred.size() ? pred[k] : 0;
-      if (p != 0) rc.encode_bit(m.psign[band], (q < 0) != (p < 0));
-      else rc.encode_direct(q < 0, 1);
+      rc.encode_direct(q < 0, 1);
       const unsigned g = std::min(band / 4, 3u) * kClasses + cls;
       rc.encode_bit(m.gt1[g], a > 1);
       if (a > 1) {
@@ -240,7 +236,7 @@ struct DirectBitCounter {
 
 
 void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out, const CorrectionModels* init,
-                   CorrectionModels* final_models, std::span<const std::int64_t> pred) {
+                   CorrectionModels* final_models) {
   // spec §3: the header byte, bound_shift and step_code unless they are 0 and the default, the reference channel
   // (LEB128) and, when its weight has no code, the weight byte.
   const bool explicit_step = s.bound_shift != 0 || s.step_code != kDefaultStepCode;
@@ -264,7 +260,7 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
   m.reset();
   if (init) init->load(m);
   RangeEncoder rc;
-  code_symbols(s, m, rc, s.reference == kNoReference ? std::span<const std::int64_t>() : pred);
+  code_symbols(s, m, rc);
   if (final_models) final_models->save(m);
   // spec §3.2: the range-coded part, then the raw part's bytes from its last to its first (the decoder reads the
   // raw part backwards from the segment's end).
@@ -275,7 +271,7 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
 }
 
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts,
-                      bool count_corrections, std::span<const std::int64_t> pred) {
+                      bool count_corrections) {
   (void)n;
   Models m;
   m.reset();
@@ -285,14 +281,14 @@ void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::arr
     c.skip_from = static_cast<std::size_t>(m.ncorr - base);
     c.skip_to = static_cast<std::size_t>(m.gap_run + kGammaLen - base);
   }
-  code_symbols(s, m, c, s.reference == kNoReference ? std::span<const std::int64_t>() : pred);
+  code_symbols(s, m, c);
 }
 
-std::size_t direct_bits(const SegmentSymbols& s, std::span<const std::int64_t> pred) {
+std::size_t direct_bits(const SegmentSymbols& s) {
   Models m;
   m.reset();
   DirectBitCounter c;
-  code_symbols(s, m, c, s.reference == kNoReference ? std::span<const std::int64_t>() : pred);
+  code_symbols(s, m, c);
   return c.bits;
 }
 
@@ -321,7 +317,7 @@ struct ContextsV3 {
 // it calls is inlined), so that its range and code stay in registers: held in memory, every decision waited for
 // a store and a reload on its dependency chain.
 template <class Ctx, class M, class Decoder>
-Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m, std::span<const std::int64_t> pred = {}) {
+Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m) {
   std::uint64_t v = 0;
   const std::size_t N = transform_length(n);
   if (!get_gamma(rc, m.count, v) || v - 1 > N)
@@ -345,13 +341,7 @@ Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m, std::span<c
     std::uint64_t a = 0;
     std::int64_t q = 0;
     if (rc.decode_bit(m.zero[band * Ctx::kN + cls])) {
-      bool neg;
-      if constexpr (std::is_same_v<M, Models>) {  // spec §6.2 (version 7): relative to the prediction's sign
-        const std::int64_t p = k < pred.size() ? pred[k] : 0;
-        neg = p != 0 ? (rc.decode_bit(m.psign[band]) != 0) != (p < 0) : rc.decode_direct(1) != 0;
-      } else {
-        neg = rc.decode_direct(1) != 0;
-      }
+      const bool neg = rc.decode_direct(1) != 0;
       const unsigned g = std::min(band / 4, 3u) * Ctx::kN + cls;
       a = 1;
       if (rc.decode_bit(m.gt1[g])) {
@@ -453,7 +443,7 @@ Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, st
 // spec §3 and §3.2 (versions 6 and 7): the header, then the body: the range-coded part from its start, the raw
 // part from its end. Version 7: a predicted segment starts its correction models from `init` (spec §5.2).
 Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, std::int64_t version,
-                       const CorrectionModels* init, CorrectionModels* final_models, std::span<const std::int64_t> pred) {
+                       const CorrectionModels* init, CorrectionModels* final_models) {
   std::size_t pos = 0;
   MOCARC_TRY(read_header_v6(bytes, s, version, pos));
   const std::span<const std::uint8_t> body = bytes.subspan(pos);
@@ -463,8 +453,7 @@ Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, Segme
     if (!init) return verification_error("mocarc-dct segment: its reference's correction models were not given");
     init->load(m);
   }
-  Status st = read_body<ContextsV4>(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m,
-                                    version >= 7 && s.reference != kNoReference ? pred : std::span<const std::int64_t>());
+  Status st = read_body<ContextsV4>(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
   if (st && final_models) final_models->save(m);
   return st;
 }
@@ -486,8 +475,7 @@ Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbo
 }
 
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
-                    std::int64_t version, const CorrectionModels* init, CorrectionModels* final_models,
-                    std::span<const std::int64_t> pred) {
+                    std::int64_t version, const CorrectionModels* init, CorrectionModels* final_models) {
   all_gap = false;
   s.coefficients.clear();
   s.corrections.clear();
@@ -500,7 +488,7 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
     all_gap = true;
     return {};
   }
-  if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models, pred);
+  if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models);
   // spec §9: at least 4 bytes in version 5 (an empty range-coded part reads as zeros), 7 before.
   if (bytes.size() < (version >= 5 ? 4u : 7u)) return verification_error("mocarc-dct segment is shorter than its header");
   s.bound_shift = bytes[0];
@@ -617,27 +605,15 @@ Status read_block_segments(const std::function<std::span<const std::uint8_t>(std
       if (!st) return error(c, st.error().message);
       MOCARC_TRY(references_first(head));
       const CorrectionModels* init = head.reference != kNoReference ? &models[head.reference] : nullptr;
-      std::vector<std::int64_t> pred;
-      if (!gap && head.reference != kNoReference) {
-        if (all_gap[head.reference] || (head.reference2 != kNoReference && all_gap[head.reference2]))
-          return error(c, "an all-gap segment is a reference");
-        st = segment_prediction(head, q[head.reference], head.reference2 == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(q[head.reference2]), pred);
-        if (!st) return error(c, st.error().message);
-      }
-      st = read_segment(bytes, n, s[c], gap, version, init, &models[c], pred);
+      st = read_segment(bytes, n, s[c], gap, version, init, &models[c]);
       if (!st) return error(c, st.error().message);
-      if (!gap) {
-        st = add_coded_values(s[c], pred);
-        if (!st) return error(c, st.error().message);
-        q[c] = std::move(pred);
-      }
     } else {
       st = read_segment(bytes, n, s[c], gap, version);
       if (!st) return error(c, st.error().message);
       if (!gap) MOCARC_TRY(references_first(s[c]));
     }
     all_gap[c] = gap ? 1 : 0;
-    if (!gap && version < 7) {
+    if (!gap) {
       const std::size_t r = s[c].reference, r2 = s[c].reference2;
       if ((r != kNoReference && all_gap[r]) || (r2 != kNoReference && all_gap[r2])) return error(c, "an all-gap segment is a reference");
       st = segment_coefficients(s[c], r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(q[r]),
@@ -648,30 +624,6 @@ Status read_block_segments(const std::function<std::span<const std::uint8_t>(std
     return {};
   };
   for (std::size_t c = 0; c < n_channels; ++c) MOCARC_TRY(read(read, c));
-  return {};
-}
-
-Status segment_prediction(const SegmentSymbols& head, std::span<const std::int64_t> ref_q, std::span<const std::int64_t> ref2_q,
-                          std::vector<std::int64_t>& pred) {
-  SegmentSymbols p;
-  p.reference = head.reference;
-  p.weight = head.weight;
-  p.reference2 = head.reference2;
-  p.weight2 = head.weight2;
-  return segment_coefficients(p, ref_q, ref2_q, pred);  // with no coded values: q = pred
-}
-
-Status add_coded_values(const SegmentSymbols& s, std::vector<std::int64_t>& q) {
-  const std::size_t K = s.coefficients.size();
-  if (q.size() < K) q.resize(K, 0);
-  // |pred| < 2^62 and |d| < 2^62: the sum does not overflow 64 bits; its range is checked without a branch.
-  constexpr std::uint64_t kLimit = std::uint64_t{1} << 62;
-  bool out_of_range = false;
-  for (std::size_t k = 0; k < K; ++k) {
-    q[k] += s.coefficients[k];
-    out_of_range |= static_cast<std::uint64_t>(q[k]) + (kLimit - 1) > 2 * (kLimit - 1);  // |q| >= 2^62
-  }
-  if (out_of_range) return verification_error("mocarc-dct segment: predicted coefficient out of range");
   return {};
 }
 
