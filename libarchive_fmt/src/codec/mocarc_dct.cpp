@@ -578,6 +578,12 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
   single.resize(M + 1);
   single[0] = 0;
   for (std::size_t k = 0; k < M; ++k) single[k + 1] = single[k] + bits_of(e[k], k);
+  thread_local std::vector<std::int64_t> qa_pad;
+  qa_pad.assign(M, 0);
+  std::copy(qa.begin(), qa.begin() + static_cast<std::ptrdiff_t>(std::min(M, qa.size())), qa_pad.begin());
+  std::uint64_t qa_wide = 0;
+  for (const std::int64_t a : qa) qa_wide |= (static_cast<std::uint64_t>(a) + (std::uint64_t{1} << 54)) >> 55;
+  const bool qa_narrow = qa_wide == 0;
   // Prefix sums over k >= 1 of q_a^2, q_a t and t^2 (the joint fit's terms that do not depend on the candidate).
   thread_local std::vector<double> paa, pat, ptt;
   paa.resize(M + 1);
@@ -585,7 +591,7 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
   ptt.resize(M + 1);
   paa[0] = paa[1] = pat[0] = pat[1] = ptt[0] = ptt[1] = 0;
   for (std::size_t k = 1; k < M; ++k) {
-    const double a = k < qa.size() ? static_cast<double>(qa[k]) : 0.0;
+    const double a = static_cast<double>(qa_pad[k]);
     paa[k + 1] = paa[k] + a * a;
     pat[k + 1] = pat[k] + a * t[k];
     ptt[k + 1] = ptt[k] + t[k] * t[k];
@@ -632,13 +638,20 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
     const auto [left, i, Mb, w, w2] = fits[f];
     const std::span<const std::int64_t> qb = cands[ranked[i].second].second;
     std::int64_t bits = 0;
-    constexpr std::int64_t kFast = std::int64_t{1} << 54;  // |w a + w2 b + 8| < 2^63: 64-bit arithmetic is exact
-    for (std::size_t k = 0; k < Mb; ++k) {
-      const std::int64_t a = k < qa.size() ? qa[k] : 0, b = k < qb.size() ? qb[k] : 0;
-      const bool fast = a < kFast && a > -kFast && b < kFast && b > -kFast;
-      const double pred = fast ? static_cast<double>((a * w + b * w2 + (1 << (kWeightShift - 1))) >> kWeightShift)
-                               : static_cast<double>(predict_coefficient(a, static_cast<unsigned>(w), b, static_cast<int>(w2)));
-      bits += bits_of(t[k] - pred, k);
+    // qa and qb zero-padded to Mb (qa once, above); in 64 bits when every |value| < 2^54 (|w a + w2 b + 8| < 2^63).
+    const std::size_t Kb = std::min(Mb, qb.size());
+    std::uint64_t wide = 0;
+    for (std::size_t k = 0; k < Kb; ++k) wide |= (static_cast<std::uint64_t>(qb[k]) + (std::uint64_t{1} << 54)) >> 55;
+    if (wide == 0 && qa_narrow) {
+      const std::int64_t* A = qa_pad.data();
+      std::size_t k = 0;
+      for (; k < Kb; ++k)
+        bits += bits_of(t[k] - static_cast<double>((A[k] * w + qb[k] * w2 + (1 << (kWeightShift - 1))) >> kWeightShift), k);
+      for (; k < Mb; ++k) bits += bits_of(t[k] - static_cast<double>((A[k] * w + (1 << (kWeightShift - 1))) >> kWeightShift), k);
+    } else {
+      for (std::size_t k = 0; k < Mb; ++k)
+        bits += bits_of(t[k] - static_cast<double>(predict_coefficient(qa_pad[k], static_cast<unsigned>(w), k < Kb ? qb[k] : 0,
+                                                                       static_cast<int>(w2))), k);
     }
     const std::int64_t gain = single[Mb] - bits;
     if (gain > best_gain) {
