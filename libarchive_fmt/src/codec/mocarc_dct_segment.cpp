@@ -554,10 +554,11 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
       return {};
     }
     const auto w2 = static_cast<std::int64_t>(s.weight2);
-    for (std::size_t k = 0; k < P; ++k) {
-      const std::int64_t a = k < ref_q.size() ? ref_q[k] : 0, b = k < ref2_q.size() ? ref2_q[k] : 0;
-      q[k] += (a * w + b * w2 + (1 << (kWeightShift - 1))) >> kWeightShift;
-    }
+    constexpr std::int64_t kHalf = 1 << (kWeightShift - 1);
+    const std::size_t both = std::min(ref_q.size(), ref2_q.size());
+    for (std::size_t k = 0; k < both; ++k) q[k] += (ref_q[k] * w + ref2_q[k] * w2 + kHalf) >> kWeightShift;
+    for (std::size_t k = both; k < ref_q.size(); ++k) q[k] += (ref_q[k] * w + kHalf) >> kWeightShift;
+    for (std::size_t k = both; k < ref2_q.size(); ++k) q[k] += (ref2_q[k] * w2 + kHalf) >> kWeightShift;
     return {};
   }
   for (std::size_t k = 0; k < P; ++k) {
