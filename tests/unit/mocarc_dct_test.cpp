@@ -374,9 +374,9 @@ TEST(MocarcDct, BadReferencesAreErrors) {
   bad.segments[j][1] = static_cast<std::uint8_t>(i / nb);
   expect_damaged(bad, "cycle of two references");
   // The reserved header bits and weight code 7 (spec §3).
-  for (const std::uint8_t bit : {0x10, 0x20, 0x40}) {
+  for (const unsigned bit : {0x10u, 0x20u, 0x40u}) {
     bad = *enc;
-    bad.segments[i][0] |= bit;
+    bad.segments[i][0] = static_cast<std::uint8_t>(bad.segments[i][0] | bit);
     expect_damaged(bad, "a reserved header bit");
   }
   bad = *enc;
@@ -597,7 +597,9 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
       exp.write(reinterpret_cast<const char*>(dec->data()), static_cast<std::streamsize>(dec->size() * sizeof(double)));
     }
     EXPECT_GT(predicted, 0u);
-    if (run == 2) EXPECT_GT(predicted2, 0u);
+    if (run == 2) {
+      EXPECT_GT(predicted2, 0u);
+    }
     if (rate) EXPECT_GT(explicit_steps, 0u);
     else EXPECT_EQ(explicit_steps, 0u);
     const std::string cmd = std::string("/usr/bin/python3 ") + MOCARC_SOURCE_DIR + "/tests/python/check_mocarc_dct.py " +
