@@ -546,14 +546,19 @@ def _leb128(data, pos, what):
             return u, pos
 
 
+def _is_all_gap(data):
+    """spec §3: whether a segment is the one byte of a block without valid samples (damaged if empty or longer)."""
+    if len(data) == 0:
+        raise ValueError("segment is empty")
+    if data[0] == ALL_GAP and len(data) != 1:
+        raise ValueError("all-gap segment has trailing bytes")
+    return data[0] == ALL_GAP
+
+
 def parse_header(data, version=VERSION):
     """spec §3 (versions 6 and 7): the header's fields and where the body starts, or None for an all-gap block."""
     data = bytes(data)
-    if len(data) == 0:
-        raise ValueError("segment is empty")
-    if data[0] == ALL_GAP:
-        if len(data) != 1:
-            raise ValueError("all-gap segment has trailing bytes")
+    if _is_all_gap(data):
         return None
     seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE, "reference": None, "weight": 1 << WEIGHT_SHIFT,
            "reference2": None, "weight2": 0}
@@ -599,13 +604,9 @@ def parse_segment(data, n, version=VERSION, init_corrections=None):
     """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block.
 
     init_corrections: version 7, a segment with a reference: its first reference's final correction models
-    (that segment's seg["corrections_models"])."""
+    (that segment's seg["correction_models"])."""
     data = bytes(data)
-    if len(data) == 0:
-        raise ValueError("segment is empty")
-    if data[0] == ALL_GAP:
-        if len(data) != 1:
-            raise ValueError("all-gap segment has trailing bytes")
+    if _is_all_gap(data):
         return None
     if version not in VERSIONS:
         raise ValueError("bitstream version %r is not read by this decoder" % (version,))
