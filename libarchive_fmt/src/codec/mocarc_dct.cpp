@@ -1,9 +1,10 @@
 // mocarc-dct: the default scheme (spec/CODEC-mocarc-dct.md). Per channel and block of frames: orthonormal
 // DCT-II, uniform quantisation with a small deadzone, then a sparse correction layer with step 2*bound that
 // guarantees |decoded - x| <= bound on every valid sample, all entropy-coded with an adaptive binary range coder.
-// Within a block, a channel's coefficients may be predicted from another channel of the same axis (spec §3.1,
-// chains of at most 8 references): markers on one body share their motion, 0.5 mm 2.013 -> 1.857 bits/coord on
-// the dance files (bench/README.md). Decoding a marker subset reads its segments and their references only.
+// Within a block, a channel's coefficients may be predicted from one or two other channels of the same axis
+// (spec §3.1, paths of at most 8 references): markers on one body share their motion, 0.5 mm 2.013 -> 1.857
+// bits/coord on the dance files with one reference (v3), 1.768 -> 1.745 with the second and the correction models
+// from the first (v7; bench/README.md). Decoding a marker subset reads its segments and their references only.
 #include <algorithm>
 #include <array>
 #include <numeric>
