@@ -295,37 +295,35 @@ void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, 
 // The values segment j codes when predicted from the reference's coefficients q_ref with weight w (spec §3.1):
 // y[k] = coef[k] - pred[k] * step and its quantization for k < q_ref.size() (y, dq, their suffix energies
 // y_tail), j's own spectrum above (pred = 0 there).
-Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, std::vector<double>& y,
-                  std::vector<std::int64_t>& dq, std::vector<double>& y_tail) {
-  const std::size_t Kr = q_ref.size();
+// The shared body: pred(k) gives pred[k] as a double for k < Kr.
+template <class Pred>
+Spectrum residual_of(const SegmentDraft& j, std::size_t Kr, Pred pred, std::vector<double>& y, std::vector<std::int64_t>& dq,
+                     std::vector<double>& y_tail) {
   y.resize(Kr);
   dq.resize(Kr);
   y_tail.resize(Kr);
   const double inv_step = 1.0 / j.step;  // as in draft_segment
   for (std::size_t k = 0; k < Kr; ++k) {
-    y[k] = j.coef[k] - predict_coefficient_double(q_ref[k], weight) * j.step;
+    y[k] = j.coef[k] - pred(k) * j.step;
     dq[k] = quantize(y[k] * inv_step, k == 0, kResidualDeadzone);
   }
   suffix_energies(y.data(), Kr, j.tail[Kr], y_tail.data());
   return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
+}
+Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, std::vector<double>& y,
+                  std::vector<std::int64_t>& dq, std::vector<double>& y_tail) {
+  return residual_of(j, q_ref.size(), [&](std::size_t k) { return predict_coefficient_double(q_ref[k], weight); }, y, dq, y_tail);
 }
 // The same with two references (spec §3.1, version 7): pred[k] = (w q_ref[k] + w2 q_ref2[k] + 8) >> 4 for k below
 // the longer of the two.
 Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight,
                   std::span<const std::int64_t> q_ref2, int weight2, std::vector<double>& y, std::vector<std::int64_t>& dq,
                   std::vector<double>& y_tail) {
-  const std::size_t Kr = std::max(q_ref.size(), q_ref2.size());
-  y.resize(Kr);
-  dq.resize(Kr);
-  y_tail.resize(Kr);
-  const double inv_step = 1.0 / j.step;
-  for (std::size_t k = 0; k < Kr; ++k) {
+  const auto pred = [&](std::size_t k) {
     const std::int64_t a = k < q_ref.size() ? q_ref[k] : 0, b = k < q_ref2.size() ? q_ref2[k] : 0;
-    y[k] = j.coef[k] - static_cast<double>(predict_coefficient(a, weight, b, weight2)) * j.step;
-    dq[k] = quantize(y[k] * inv_step, k == 0, kResidualDeadzone);
-  }
-  suffix_energies(y.data(), Kr, j.tail[Kr], y_tail.data());
-  return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
+    return static_cast<double>(predict_coefficient(a, weight, b, weight2));
+  };
+  return residual_of(j, std::max(q_ref.size(), q_ref2.size()), pred, y, dq, y_tail);
 }
 
 // Estimated bits of segment j predicted from `ref` with weight w, trying cutoffs up to max(K_ref, j's direct

@@ -458,36 +458,34 @@ Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, Segme
   return st;
 }
 
+// spec §3: whether the segment is the one byte of a block without valid samples (damaged if empty or longer).
+Status read_all_gap(std::span<const std::uint8_t> bytes, bool& all_gap) {
+  all_gap = false;
+  if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
+  if (bytes[0] != kAllGapSegment) return {};
+  if (bytes.size() != 1) return verification_error("mocarc-dct all-gap segment has trailing bytes");
+  all_gap = true;
+  return {};
+}
+
 }  // namespace
 
 Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap, std::int64_t version) {
-  all_gap = false;
   s.reference = s.reference2 = kNoReference;
-  if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
-  if (bytes[0] == kAllGapSegment) {
-    if (bytes.size() != 1) return verification_error("mocarc-dct all-gap segment has trailing bytes");
-    all_gap = true;
-    return {};
-  }
-  if (version < 7) return {};  // no correction models from the references: read_segment alone decodes them
+  MOCARC_TRY(read_all_gap(bytes, all_gap));
+  if (all_gap || version < 7) return {};  // no correction models from the references: read_segment alone decodes them
   std::size_t pos = 0;
   return read_header_v6(bytes, s, version, pos);
 }
 
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
                     std::int64_t version, const CorrectionModels* init, CorrectionModels* final_models) {
-  all_gap = false;
   s.coefficients.clear();
   s.corrections.clear();
   s.reference2 = kNoReference;
   s.weight2 = 0;
-  if (bytes.empty()) return verification_error("mocarc-dct segment is empty");
-  if (bytes[0] == kAllGapSegment) {
-    // spec §3: an all-gap block is exactly one byte.
-    if (bytes.size() != 1) return verification_error("mocarc-dct all-gap segment has trailing bytes");
-    all_gap = true;
-    return {};
-  }
+  MOCARC_TRY(read_all_gap(bytes, all_gap));
+  if (all_gap) return {};
   if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models);
   // spec §9: at least 4 bytes in version 5 (an empty range-coded part reads as zeros), 7 before.
   if (bytes.size() < (version >= 5 ? 4u : 7u)) return verification_error("mocarc-dct segment is shorter than its header");
@@ -548,11 +546,7 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
   for (std::int64_t r : ref2_q) out_of_range |= (static_cast<std::uint64_t>(r) + (std::uint64_t{1} << 54)) >> 55;
   for (std::int64_t d : q) out_of_range |= (static_cast<std::uint64_t>(d) + (std::uint64_t{1} << 60)) >> 61;
   const auto w = static_cast<std::int64_t>(s.weight);
-  if (out_of_range == 0) {
-    if (ref2_q.empty()) {
-      for (std::size_t k = 0; k < ref_q.size(); ++k) q[k] += (ref_q[k] * w + (1 << (kWeightShift - 1))) >> kWeightShift;
-      return {};
-    }
+  if (out_of_range == 0) {  // in three runs: both references, then the longer one alone (one reference: that)
     const auto w2 = static_cast<std::int64_t>(s.weight2);
     constexpr std::int64_t kHalf = 1 << (kWeightShift - 1);
     const std::size_t both = std::min(ref_q.size(), ref2_q.size());
