@@ -11,6 +11,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <immintrin.h>
 #include <limits>
 #include <future>
 #include <thread>
@@ -149,9 +150,48 @@ struct Spectrum {
   std::int64_t q(std::size_t k) const { return k < head_q.size() ? head_q[k] : rest_q[k]; }
 };
 
+// Whether this CPU runs the AVX2 loops below (chosen once; the others are their scalar forms).
+bool have_avx2() {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  return avx2;
+}
+
+// add_block_sums' loop for AVX2, four values at a time while their magnitudes are in the table (gathered), each
+// magnitude as a double through its bits OR 2^52's less 2^52 (AVX2 has no int64 conversion): returns where it
+// stopped. Four partial sums, added pairwise at the end: the sums differ from the scalar loop's in their last bits
+// (the nine dance files: the same codec bytes). Callgrind, the bench's encode of choreonet/14 at 0.5 mm: 329.3 ->
+// 314.8 M instructions.
+[[gnu::target("avx2")]] std::size_t add_block_sums_avx2(const double* coef, const std::int64_t* q, std::size_t a,
+                                                        std::size_t b, double step, const double* table, double& bits,
+                                                        double& e2) {
+  const __m256d st = _mm256_set1_pd(step), abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
+  const __m256i two52 = _mm256_set1_epi64x(0x4330000000000000), zero = _mm256_setzero_si256(),
+                last = _mm256_set1_epi64x(static_cast<std::int64_t>(kBitsTableSize) - 1);
+  const __m256d two52d = _mm256_castsi256_pd(two52);
+  __m256d vb = _mm256_setzero_pd(), ve = _mm256_setzero_pd();
+  std::size_t k = a;
+  for (; k + 4 <= b; k += 4) {
+    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + k));
+    const __m256i neg = _mm256_cmpgt_epi64(zero, v);
+    const __m256i m = _mm256_sub_epi64(_mm256_xor_si256(v, neg), neg);
+    const __m256i over = _mm256_cmpgt_epi64(m, last);
+    if (!_mm256_testz_si256(over, over)) break;
+    const __m256d md = _mm256_sub_pd(_mm256_castsi256_pd(_mm256_or_si256(m, two52)), two52d);
+    const __m256d e = _mm256_sub_pd(_mm256_and_pd(_mm256_loadu_pd(coef + k), abs_mask), _mm256_mul_pd(md, st));
+    vb = _mm256_add_pd(vb, _mm256_i64gather_pd(table, m, 8));
+    ve = _mm256_add_pd(ve, _mm256_mul_pd(e, e));
+  }
+  alignas(32) double tb[4], te[4];
+  _mm256_store_pd(tb, vb);
+  _mm256_store_pd(te, ve);
+  bits += (tb[0] + tb[1]) + (tb[2] + tb[3]);
+  e2 += (te[0] + te[1]) + (te[2] + te[3]);
+  return k;
+}
 // Bits and quantization error of values [a, b) of one source.
 inline void add_block_sums(std::span<const double> coef, std::span<const std::int64_t> q, std::size_t a, std::size_t b,
                            double step, const std::array<double, kBitsTableSize>& table, double& bits, double& e2) {
+  if (b - a >= 4 && have_avx2()) a = add_block_sums_avx2(coef.data(), q.data(), a, b, step, table.data(), bits, e2);
   for (std::size_t k = a; k < b; ++k) {
     const std::uint64_t m = static_cast<std::uint64_t>(q[k] < 0 ? -q[k] : q[k]);  // |q| < 2^62
     const double e = std::fabs(coef[k]) - static_cast<double>(m) * step;
@@ -196,6 +236,43 @@ std::int64_t quantize(double v, bool dc, double deadzone = kDeadzone) {
   const double t = std::fabs(v) + (dc ? 0.5 : 0.5 - deadzone);
   const std::int64_t m = static_cast<std::int64_t>(std::floor(std::min(t, 4.0e18)));
   return v < 0 ? -m : m;
+}
+
+// quantize(v[k] * inv_step, k == 0, deadzone) for k < N into q (draft_segment, residual_of). The values k >= 1
+// go through a loop for AVX2 where the CPU has it: floor(t) for 0 <= t < 2^52 is the bits of floor(t) + 2^52 less
+// those of 2^52 (AVX2 has no int64 conversion). Past 2^52 (absurd steps only) quantize() does them all again:
+// the same integers either way. Callgrind, the bench's encode of choreonet/14 at 0.5 mm: 349.0 -> 329.3 M
+// instructions.
+constexpr double kTwo52 = 4503599627370496.0;
+[[gnu::target("avx2")]] bool quantize_tail_avx2(const double* v, double inv_step, double offset, std::int64_t* q,
+                                                std::size_t n) {
+  const __m256d s = _mm256_set1_pd(inv_step), off = _mm256_set1_pd(offset), two52 = _mm256_set1_pd(kTwo52),
+                zero = _mm256_setzero_pd(), abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
+  const __m256i two52_bits = _mm256_castpd_si256(two52);
+  __m256d big = zero;
+  std::size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    const __m256d x = _mm256_mul_pd(_mm256_loadu_pd(v + k), s);
+    const __m256d t = _mm256_floor_pd(_mm256_add_pd(_mm256_and_pd(x, abs_mask), off));
+    big = _mm256_or_pd(big, _mm256_cmp_pd(t, two52, _CMP_NLT_UQ));
+    const __m256i m = _mm256_sub_epi64(_mm256_castpd_si256(_mm256_add_pd(_mm256_min_pd(t, two52), two52)), two52_bits);
+    const __m256i neg = _mm256_castpd_si256(_mm256_cmp_pd(x, zero, _CMP_LT_OQ));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(q + k), _mm256_sub_epi64(_mm256_xor_si256(m, neg), neg));
+  }
+  for (; k < n; ++k) {
+    const double x = v[k] * inv_step, t = std::floor(std::fabs(x) + offset);
+    if (!(t < kTwo52)) return false;
+    const auto m = static_cast<std::int64_t>(t);
+    q[k] = x < 0 ? -m : m;
+  }
+  return _mm256_movemask_pd(big) == 0;
+}
+void quantize_all(std::span<const double> v, double inv_step, std::span<std::int64_t> q, double deadzone = kDeadzone) {
+  const std::size_t N = v.size();
+  if (N == 0) return;
+  q[0] = quantize(v[0] * inv_step, true);
+  if (have_avx2() && quantize_tail_avx2(v.data() + 1, inv_step, 0.5 - deadzone, q.data() + 1, N - 1)) return;
+  for (std::size_t k = 1; k < N; ++k) q[k] = quantize(v[k] * inv_step, false, deadzone);
 }
 
 // Fills gaps by linear interpolation between valid neighbours (constant before the first / after the last):
@@ -281,7 +358,7 @@ void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, 
   // Times 1 / step rather than divided by it (a division costs several multiplications): the two differ in the
   // last bit or two, which moves a quantized value only at a near tie (none on the dance files: the same bytes).
   const double inv_step = 1.0 / step;
-  for (std::size_t k = 0; k < N; ++k) d.q[k] = quantize(d.coef[k] * inv_step, k == 0);
+  quantize_all(d.coef, inv_step, d.q);
   d.tail.resize(N + 1);
   d.tail[N] = 0.0;
   suffix_energies(d.coef.data(), N, 0.0, d.tail.data());
@@ -303,10 +380,8 @@ Spectrum residual_of(const SegmentDraft& j, std::size_t Kr, Pred pred, std::vect
   dq.resize(Kr);
   y_tail.resize(Kr);
   const double inv_step = 1.0 / j.step;  // as in draft_segment
-  for (std::size_t k = 0; k < Kr; ++k) {
-    y[k] = j.coef[k] - pred(k) * j.step;
-    dq[k] = quantize(y[k] * inv_step, k == 0, kResidualDeadzone);
-  }
+  for (std::size_t k = 0; k < Kr; ++k) y[k] = j.coef[k] - pred(k) * j.step;
+  quantize_all(y, inv_step, dq, kResidualDeadzone);
   suffix_energies(y.data(), Kr, j.tail[Kr], y_tail.data());
   return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
 }
