@@ -658,18 +658,16 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
   std::uint64_t qa_wide = 0;
   for (const std::int64_t a : qa) qa_wide |= (static_cast<std::uint64_t>(a) + (std::uint64_t{1} << 54)) >> 55;
   const bool qa_narrow = qa_wide == 0;
-  // Prefix sums over k >= 1 of q_a^2, q_a t and t^2 (the joint fit's terms that do not depend on the candidate).
-  thread_local std::vector<double> paa, pat, ptt;
-  paa.resize(M + 1);
-  pat.resize(M + 1);
-  ptt.resize(M + 1);
-  paa[0] = paa[1] = pat[0] = pat[1] = ptt[0] = ptt[1] = 0;
-  for (std::size_t k = 1; k < M; ++k) {
-    const double a = static_cast<double>(qa_pad[k]);
-    paa[k + 1] = paa[k] + a * a;
-    pat[k + 1] = pat[k] + a * t[k];
-    ptt[k + 1] = ptt[k] + t[k] * t[k];
+  // The joint fit's terms that do not depend on the candidate, over k >= 1: q_a^2 and q_a t up to K_a (every
+  // candidate's span Mb reaches K_a, and q_a is 0 beyond), t^2 up to Mb from j's suffix energies.
+  double saa = 0, sat = 0;
+  for (std::size_t k = 1; k < std::min(M, qa.size()); ++k) {
+    const double a = static_cast<double>(qa[k]);
+    saa += a * a;
+    sat += a * t[k];
   }
+  const double inv_step2 = inv_step * inv_step;
+  auto stt = [&](std::size_t Mb) { return Mb <= 1 ? 0.0 : (j.tail[1] - j.tail[Mb]) * inv_step2; };
   struct Fit {
     double left;  // the residual energy of the joint least-squares fit, relative to t's
     std::size_t i, Mb;
@@ -694,14 +692,14 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
       sbb += b * b;
       sbt += b * t[k];
     }
-    const double saa = paa[Mb], sat = pat[Mb];
     const double det = saa * sbb - sab * sab;
     if (!(det > 1e-9 * saa * sbb)) continue;
     const double alpha = (sat * sbb - sbt * sab) / det, beta = (sbt * saa - sat * sab) / det;
     const long w = std::clamp(std::lround(alpha * kWeightOne), 1L, 255L);
     const long w2 = std::clamp(std::lround(beta * kWeightOne), -128L, 127L);
     if (w2 == 0) continue;
-    fits.push_back({(ptt[Mb] - alpha * sat - beta * sbt) / std::max(ptt[Mb], 1e-300), i, Mb, w, w2});
+    const double tt = stt(Mb);
+    fits.push_back({(tt - alpha * sat - beta * sbt) / std::max(tt, 1e-300), i, Mb, w, w2});
   }
   const std::size_t costed = std::min(fits.size(), kSecondCosted);
   std::partial_sort(fits.begin(), fits.begin() + static_cast<std::ptrdiff_t>(costed), fits.end(),
