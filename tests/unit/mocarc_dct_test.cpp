@@ -436,6 +436,26 @@ TEST(MocarcDct, BadSecondReferencesAreErrors) {
   expect_damaged(bad, "a second reference without a first");
 }
 
+// The encoder's AVX2 loops and their scalar forms (the quantization, the cutoff search's sums: mocarc_dct.cpp)
+// make the same segments on the bundled dance recording at the three bounds of the benchmark.
+TEST(MocarcDct, VectorLoopsMakeTheScalarBytes) {
+  if (!detail::dct::vector_loops_available()) GTEST_SKIP() << "this CPU has no AVX2: only the scalar loops run";
+  const ChannelSet cs = dance_channels(3000);
+  for (const double bound : {0.1, 0.5, 1.0}) {
+    EncodeOptions o;
+    o.target.value = bound;
+    auto vector = dct_scheme().encode(cs, o);
+    detail::dct::set_vector_loops(false);
+    auto scalar = dct_scheme().encode(cs, o);
+    detail::dct::set_vector_loops(true);
+    ASSERT_TRUE(vector.ok() && scalar.ok());
+    ASSERT_EQ(vector->segments.size(), scalar->segments.size());
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < vector->segments.size(); ++i) differ += vector->segments[i] != scalar->segments[i];
+    EXPECT_EQ(differ, 0u) << "segments that differ at " << bound << " mm";
+  }
+}
+
 TEST(MocarcDct, RejectsBadLayouts) {
   const ChannelSet cs = make_channels(100, 3, 0.2, 0.0, 10);
   EncodeOptions o;

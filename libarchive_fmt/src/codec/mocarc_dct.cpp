@@ -7,6 +7,7 @@
 // from the first (v7; bench/README.md). Decoding a marker subset reads its segments and their references only.
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <numeric>
 #include <bit>
 #include <cmath>
@@ -150,11 +151,14 @@ struct Spectrum {
   std::int64_t q(std::size_t k) const { return k < head_q.size() ? head_q[k] : rest_q[k]; }
 };
 
-// Whether this CPU runs the AVX2 loops below (chosen once; the others are their scalar forms).
-bool have_avx2() {
+// Whether the AVX2 loops below run: the CPU has AVX2 (asked once) and the tests' switch is on (set_vector_loops);
+// otherwise their scalar forms do.
+std::atomic<bool> g_vector_loops{true};
+bool cpu_has_avx2() {
   static const bool avx2 = __builtin_cpu_supports("avx2");
   return avx2;
 }
+bool have_avx2() { return cpu_has_avx2() && g_vector_loops.load(std::memory_order_relaxed); }
 
 // add_block_sums' loop for AVX2, four values at a time while their magnitudes are in the table (gathered), each
 // magnitude as a double through its bits OR 2^52's less 2^52 (AVX2 has no int64 conversion): returns where it
@@ -1277,6 +1281,9 @@ const Scheme& mocarc_dct_scheme() {
   static const MocarcDct scheme;
   return scheme;
 }
+
+bool dct::vector_loops_available() { return cpu_has_avx2(); }
+void dct::set_vector_loops(bool on) { g_vector_loops.store(on, std::memory_order_relaxed); }
 
 }  // namespace mocarc::detail
 
