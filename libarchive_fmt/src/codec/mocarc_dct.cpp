@@ -1170,93 +1170,35 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
     if (c >= L.n_channels) return usage_error("mocarc-dct: channel " + std::to_string(c) + " does not exist");
   const auto [b0, b1] = blocks_needed(L, req.frame_begin, req.frame_end);
   std::vector<double> block(transform_length(L.block_frames));
-  // Parsed segments of the current block, by channel: a reference is fetched and parsed once per block, whether
-  // it was asked for or only predicts one that was (spec §3.1: a subset decode reads the references too).
-  struct Parsed {
-    std::size_t block = kNoReference;     // the block whose bytes this entry holds, kNoReference = none yet
-    std::size_t resolved = kNoReference;  // the block whose symbols and q are computed
-    std::vector<std::uint8_t> bytes;
-    SegmentSymbols symbols;
-    bool all_gap = false;
-    std::vector<std::int64_t> q;          // spec §3.1: the coefficients, after the prediction
-    std::size_t chain = 0;                // spec §3.1: the longest path of references to a segment without one
-    CorrectionModels models;              // spec §5.2 (version 7): the final correction models
-  };
-  // Kept from call to call on this thread (decode_parallel makes one call per axis and block): the symbol and
+  // The segments of the current block, by channel (resolve_segment): a reference is fetched and parsed once per
+  // block, whether it was asked for or only predicts one that was (spec §3.1: a subset decode reads the references
+  // too). Kept from call to call on this thread (decode_parallel makes one call per axis and block): the symbol and
   // coefficient vectors keep their memory instead of being allocated again for every part.
-  thread_local std::vector<Parsed> parsed;
+  thread_local std::vector<ResolvedSegment> parsed;
+  thread_local std::vector<std::vector<std::uint8_t>> bytes;
   if (parsed.size() < L.n_channels) parsed.resize(L.n_channels);
-  for (std::size_t c = 0; c < L.n_channels; ++c) parsed[c].block = parsed[c].resolved = kNoReference;
-  auto segment_error = [](std::size_t c, std::size_t b, const std::string& what) {
+  if (bytes.size() < L.n_channels) bytes.resize(L.n_channels);
+  const std::span<ResolvedSegment> segs(parsed.data(), L.n_channels);
+  std::size_t b = 0;
+  const auto fetch_segment = [&](std::size_t c) -> Result<std::span<const std::uint8_t>> {
+    auto got = fetch(c, b);
+    if (!got) return got.error();
+    bytes[c] = std::move(*got);
+    return std::span<const std::uint8_t>(bytes[c]);
+  };
+  const auto segment_error = [&](std::size_t c, const std::string& what) {
     return verification_error("mocarc-dct: segment (channel " + std::to_string(c) + ", block " + std::to_string(b) +
                               "): " + what);
   };
   const std::int64_t version = chk->version;
-  // The coefficients of segment (c, b), `links` references away from the segment asked for (spec §3.1). Each
-  // segment is fetched once per block. Version 7: its header's references are resolved before its body is read
-  // (the body starts from the first reference's correction models, spec §5.2); before, the body is read first.
-  auto resolve = [&](auto& self, std::size_t c, std::size_t b, std::size_t n, std::size_t links) -> Status {
-    Parsed& p = parsed[c];
-    // spec §3.1: a chain has at most kMaxReferenceDepth links; a cycle recurses until it is too long.
-    if (links > kMaxReferenceDepth || (p.resolved == b && links + p.chain > kMaxReferenceDepth))
-      return segment_error(c, b, "chain of references is longer than " + std::to_string(kMaxReferenceDepth) + " (or a cycle)");
-    if (p.resolved == b) return {};
-    if (p.block != b) {
-      auto bytes = fetch(c, b);
-      if (!bytes) return bytes.error();
-      p.bytes = std::move(*bytes);
-      p.block = b;
-    }
-    auto reference = [&](std::size_t r, const char* which) -> Status {
-      if (r >= L.n_channels || r == c) return segment_error(c, b, std::string(which) + " channel " + std::to_string(r) + " is invalid");
-      return self(self, r, b, n, links + 1);
-    };
-    Status st;
-    if (version >= 7) {
-      SegmentSymbols head;
-      st = read_segment_references(p.bytes, head, p.all_gap, version);
-      if (!st) return segment_error(c, b, st.error().message);
-      if (head.reference != kNoReference) MOCARC_TRY(reference(head.reference, "reference"));
-      if (head.reference2 != kNoReference) MOCARC_TRY(reference(head.reference2, "second reference"));
-      const CorrectionModels* init = head.reference != kNoReference ? &parsed[head.reference].models : nullptr;
-      st = read_segment(p.bytes, n, p.symbols, p.all_gap, version, init, &p.models);
-      if (!st) return segment_error(c, b, st.error().message);
-    } else {
-      st = read_segment(p.bytes, n, p.symbols, p.all_gap, version);
-      if (!st) return segment_error(c, b, st.error().message);
-      if (!p.all_gap && p.symbols.reference != kNoReference) MOCARC_TRY(reference(p.symbols.reference, "reference"));
-    }
-    if (p.all_gap) {
-      if (links > 0) return segment_error(c, b, "an all-gap segment is a reference");
-      p.q.clear();
-      p.chain = 0;
-      p.resolved = b;
-      return {};
-    }
-    std::span<const std::int64_t> ref_q, ref2_q;
-    p.chain = 0;
-    if (const std::size_t r = p.symbols.reference; r != kNoReference) {
-      ref_q = parsed[r].q;
-      p.chain = parsed[r].chain + 1;
-    }
-    if (const std::size_t r = p.symbols.reference2; r != kNoReference) {
-      ref2_q = parsed[r].q;
-      p.chain = std::max(p.chain, parsed[r].chain + 1);
-    }
-    if (links + p.chain > kMaxReferenceDepth)
-      return segment_error(c, b, "chain of references is longer than " + std::to_string(kMaxReferenceDepth) + " (or a cycle)");
-    st = segment_coefficients(p.symbols, ref_q, ref2_q, p.q);
-    if (!st) return segment_error(c, b, st.error().message);
-    p.resolved = b;
-    return {};
-  };
-  for (std::size_t b = b0; b <= b1; ++b) {
+  for (b = b0; b <= b1; ++b) {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(L.n_frames, f0 + L.block_frames), n = f1 - f0;
     if (block.size() < transform_length(n)) block.resize(transform_length(n));
+    for (ResolvedSegment& p : segs) p.done = false;
     for (std::size_t i = 0; i < req.channels.size(); ++i) {
       const std::size_t c = req.channels[i];
-      MOCARC_TRY(resolve(resolve, c, b, n, 0));
-      const Parsed& p = parsed[c];
+      MOCARC_TRY(resolve_segment(segs, fetch_segment, c, n, version, 0, segment_error));
+      const ResolvedSegment& p = segs[c];
       const std::size_t a = std::max(f0, req.frame_begin), z = std::min(f1, req.frame_end);
       // A whole block of transform length n goes straight to `out`; otherwise through `block` (N > n values, or
       // only some frames wanted).

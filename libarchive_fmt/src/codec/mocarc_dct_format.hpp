@@ -183,10 +183,29 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
 // and s.reference2 (none for versions before 7, whose segments read_segment decodes alone).
 Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap,
                                std::int64_t version = kFormatVersion);
-// The segments of one block of n frames, segment(c) giving channel c's bytes (c < n_channels), parsed in an order
-// where each comes after its references (version 7, spec §5.2); q[c] gets each segment's coefficients after its
-// prediction (spec §3.1), all_gap[c] whether it is all-gap; models, if not null, each segment's final correction
-// models (version 7: where a segment with reference r starts, (*models)[r]).
+// One segment of a block as the decoder resolves it (spec §3.1): its symbols, its coefficients after the
+// prediction, the longest path of references below it, and its final correction models (version 7: where a
+// segment predicted from it starts, spec §5.2).
+struct ResolvedSegment {
+  bool done = false;  // resolved (the caller clears it for a new block)
+  bool all_gap = false;
+  SegmentSymbols symbols;
+  std::vector<std::int64_t> q;
+  std::size_t chain = 0;
+  CorrectionModels models;
+};
+// Resolves segment c of a block of n frames, its references first (each segment once: `done`), `links` references
+// away from the segment asked for: bytes(c) gives channel c's bytes (c < segs.size()); a failure is worded by
+// error(channel, what). Version 7 reads a segment's header, resolves its references, then reads its body from the
+// first reference's correction models; before version 7 the body comes first. Damaged (spec §3.1): a reference to
+// the segment's own channel or to none, a path of references longer than kMaxReferenceDepth (a cycle recurses
+// until it is), an all-gap reference.
+Status resolve_segment(std::span<ResolvedSegment> segs, const std::function<Result<std::span<const std::uint8_t>>(std::size_t)>& bytes,
+                       std::size_t c, std::size_t n, std::int64_t version, std::size_t links,
+                       const std::function<Error(std::size_t, const std::string&)>& error);
+// The segments of one block of n frames, segment(c) giving channel c's bytes (c < n_channels), resolved by
+// resolve_segment (each after its references); q[c] gets each segment's coefficients after its prediction
+// (spec §3.1), all_gap[c] whether it is all-gap; models, if not null, each segment's final correction models.
 Status read_block_segments(const std::function<std::span<const std::uint8_t>(std::size_t)>& segment, std::size_t n_channels,
                            std::size_t n, std::int64_t version, std::vector<SegmentSymbols>& s,
                            std::vector<std::vector<std::int64_t>>& q, std::vector<char>& all_gap,

@@ -565,60 +565,81 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
   return {};
 }
 
+Status resolve_segment(std::span<ResolvedSegment> segs, const std::function<Result<std::span<const std::uint8_t>>(std::size_t)>& bytes,
+                       std::size_t c, std::size_t n, std::int64_t version, std::size_t links,
+                       const std::function<Error(std::size_t, const std::string&)>& error) {
+  ResolvedSegment& p = segs[c];
+  const auto too_long = [&] {
+    return error(c, "chain of references is longer than " + std::to_string(kMaxReferenceDepth) + " (or a cycle)");
+  };
+  if (links > kMaxReferenceDepth || (p.done && links + p.chain > kMaxReferenceDepth)) return too_long();
+  if (p.done) return {};
+  auto b = bytes(c);
+  if (!b) return b.error();
+  const std::span<const std::uint8_t> data = *b;
+  auto reference = [&](std::size_t r, const char* which) -> Status {
+    if (r >= segs.size() || r == c) return error(c, std::string(which) + " channel " + std::to_string(r) + " is invalid");
+    return resolve_segment(segs, bytes, r, n, version, links + 1, error);
+  };
+  Status st;
+  if (version >= 7) {
+    SegmentSymbols head;
+    st = read_segment_references(data, head, p.all_gap, version);
+    if (!st) return error(c, st.error().message);
+    if (head.reference != kNoReference) MOCARC_TRY(reference(head.reference, "reference"));
+    if (head.reference2 != kNoReference) MOCARC_TRY(reference(head.reference2, "second reference"));
+    const CorrectionModels* init = head.reference != kNoReference ? &segs[head.reference].models : nullptr;
+    st = read_segment(data, n, p.symbols, p.all_gap, version, init, &p.models);
+    if (!st) return error(c, st.error().message);
+  } else {
+    st = read_segment(data, n, p.symbols, p.all_gap, version);
+    if (!st) return error(c, st.error().message);
+    if (!p.all_gap && p.symbols.reference != kNoReference) MOCARC_TRY(reference(p.symbols.reference, "reference"));
+  }
+  if (p.all_gap) {
+    if (links > 0) return error(c, "an all-gap segment is a reference");
+    p.q.clear();
+    p.chain = 0;
+    p.done = true;
+    return {};
+  }
+  std::span<const std::int64_t> ref_q, ref2_q;
+  p.chain = 0;
+  if (const std::size_t r = p.symbols.reference; r != kNoReference) {
+    ref_q = segs[r].q;
+    p.chain = segs[r].chain + 1;
+  }
+  if (const std::size_t r = p.symbols.reference2; r != kNoReference) {
+    ref2_q = segs[r].q;
+    p.chain = std::max(p.chain, segs[r].chain + 1);
+  }
+  if (links + p.chain > kMaxReferenceDepth) return too_long();
+  st = segment_coefficients(p.symbols, ref_q, ref2_q, p.q);
+  if (!st) return error(c, st.error().message);
+  p.done = true;
+  return {};
+}
+
 Status read_block_segments(const std::function<std::span<const std::uint8_t>(std::size_t)>& segment, std::size_t n_channels,
                            std::size_t n, std::int64_t version, std::vector<SegmentSymbols>& s,
                            std::vector<std::vector<std::int64_t>>& q, std::vector<char>& all_gap,
-                           std::vector<CorrectionModels>* models_out) {
-  s.assign(n_channels, SegmentSymbols{});
-  q.assign(n_channels, {});
-  all_gap.assign(n_channels, 0);
-  std::vector<CorrectionModels> own;
-  std::vector<CorrectionModels>& models = models_out ? *models_out : own;
-  models.assign(n_channels, CorrectionModels{});
-  std::vector<char> state(n_channels, 0);  // 0 not read, 1 being read, 2 read
-  auto error = [](std::size_t c, const std::string& what) {
+                           std::vector<CorrectionModels>* models) {
+  std::vector<ResolvedSegment> segs(n_channels);
+  const auto bytes = [&](std::size_t c) -> Result<std::span<const std::uint8_t>> { return segment(c); };
+  const auto error = [](std::size_t c, const std::string& what) {
     return verification_error("mocarc-dct: segment of channel " + std::to_string(c) + ": " + what);
   };
-  auto read = [&](auto& self, std::size_t c) -> Status {
-    if (state[c] == 2) return {};
-    if (state[c] == 1) return error(c, "its references form a cycle");
-    state[c] = 1;
-    const std::span<const std::uint8_t> bytes = segment(c);
-    bool gap = false;
-    auto references_first = [&](const SegmentSymbols& head) -> Status {
-      for (const std::size_t r : {head.reference, head.reference2})
-        if (r != kNoReference) {
-          if (r >= n_channels || r == c) return error(c, "reference channel " + std::to_string(r) + " is invalid");
-          MOCARC_TRY(self(self, r));
-        }
-      return {};
-    };
-    Status st;
-    if (version >= 7) {  // the header's references, then the body with the first one's correction models
-      SegmentSymbols head;
-      st = read_segment_references(bytes, head, gap, version);
-      if (!st) return error(c, st.error().message);
-      MOCARC_TRY(references_first(head));
-      const CorrectionModels* init = head.reference != kNoReference ? &models[head.reference] : nullptr;
-      st = read_segment(bytes, n, s[c], gap, version, init, &models[c]);
-      if (!st) return error(c, st.error().message);
-    } else {
-      st = read_segment(bytes, n, s[c], gap, version);
-      if (!st) return error(c, st.error().message);
-      if (!gap) MOCARC_TRY(references_first(s[c]));
-    }
-    all_gap[c] = gap ? 1 : 0;
-    if (!gap) {
-      const std::size_t r = s[c].reference, r2 = s[c].reference2;
-      if ((r != kNoReference && all_gap[r]) || (r2 != kNoReference && all_gap[r2])) return error(c, "an all-gap segment is a reference");
-      st = segment_coefficients(s[c], r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(q[r]),
-                                r2 == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(q[r2]), q[c]);
-      if (!st) return error(c, st.error().message);
-    }
-    state[c] = 2;
-    return {};
-  };
-  for (std::size_t c = 0; c < n_channels; ++c) MOCARC_TRY(read(read, c));
+  for (std::size_t c = 0; c < n_channels; ++c) MOCARC_TRY(resolve_segment(segs, bytes, c, n, version, 0, error));
+  s.resize(n_channels);
+  q.resize(n_channels);
+  all_gap.assign(n_channels, 0);
+  if (models) models->resize(n_channels);
+  for (std::size_t c = 0; c < n_channels; ++c) {
+    s[c] = std::move(segs[c].symbols);
+    q[c] = std::move(segs[c].q);
+    all_gap[c] = segs[c].all_gap ? 1 : 0;
+    if (models) (*models)[c] = segs[c].models;
+  }
   return {};
 }
 
