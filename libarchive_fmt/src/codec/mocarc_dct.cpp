@@ -1174,16 +1174,23 @@ Status MocarcDct::decode(const EncodedLayout& L, const SegmentFetcher& fetch, co
   // block, whether it was asked for or only predicts one that was (spec §3.1: a subset decode reads the references
   // too). Kept from call to call on this thread (decode_parallel makes one call per axis and block): the symbol and
   // coefficient vectors keep their memory instead of being allocated again for every part.
+  // Each segment's bytes are fetched once per block (fetched[c]: the block they are of): a span into them stays
+  // valid while the walk goes on, even through a cycle that comes back to the segment.
   thread_local std::vector<ResolvedSegment> parsed;
   thread_local std::vector<std::vector<std::uint8_t>> bytes;
+  thread_local std::vector<std::size_t> fetched;
   if (parsed.size() < L.n_channels) parsed.resize(L.n_channels);
   if (bytes.size() < L.n_channels) bytes.resize(L.n_channels);
+  fetched.assign(L.n_channels, kNoReference);
   const std::span<ResolvedSegment> segs(parsed.data(), L.n_channels);
   std::size_t b = 0;
   const auto fetch_segment = [&](std::size_t c) -> Result<std::span<const std::uint8_t>> {
-    auto got = fetch(c, b);
-    if (!got) return got.error();
-    bytes[c] = std::move(*got);
+    if (fetched[c] != b) {
+      auto got = fetch(c, b);
+      if (!got) return got.error();
+      bytes[c] = std::move(*got);
+      fetched[c] = b;
+    }
     return std::span<const std::uint8_t>(bytes[c]);
   };
   const auto segment_error = [&](std::size_t c, const std::string& what) {
