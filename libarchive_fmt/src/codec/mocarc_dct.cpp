@@ -243,14 +243,14 @@ std::int64_t quantize(double v, bool dc, double deadzone = kDeadzone) {
 }
 
 // quantize(v[k] * inv_step, k == 0, deadzone) for k < N into q (draft_segment, residual_of). The values k >= 1
-// go through a loop for AVX2 where the CPU has it: floor(t) for 0 <= t < 2^52 is the bits of floor(t) + 2^52 less
-// those of 2^52 (AVX2 has no int64 conversion). Past 2^52 (absurd steps only) quantize() does them all again:
-// the same integers either way. Callgrind, the bench's encode of choreonet/14 at 0.5 mm: 349.0 -> 329.3 M
-// instructions.
-constexpr double kTwo52 = 4503599627370496.0;
-[[gnu::target("avx2")]] bool quantize_tail_avx2(const double* v, double inv_step, double offset, std::int64_t* q,
+// go four at a time through a loop for AVX2 where the CPU has it: floor(t) for 0 <= t < 2^52 is the bits of
+// floor(t) + 2^52 less those of 2^52 (AVX2 has no int64 conversion); the last few through quantize(). Past 2^52
+// (absurd steps only) quantize() does them all again: the same integers either way. Callgrind, the bench's encode
+// of choreonet/14 at 0.5 mm: 349.0 -> 329.3 M instructions.
+[[gnu::target("avx2")]] bool quantize_tail_avx2(const double* v, double inv_step, double deadzone, std::int64_t* q,
                                                 std::size_t n) {
-  const __m256d s = _mm256_set1_pd(inv_step), off = _mm256_set1_pd(offset), two52 = _mm256_set1_pd(kTwo52),
+  constexpr double kTwo52 = 4503599627370496.0;
+  const __m256d s = _mm256_set1_pd(inv_step), off = _mm256_set1_pd(0.5 - deadzone), two52 = _mm256_set1_pd(kTwo52),
                 zero = _mm256_setzero_pd(), abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
   const __m256i two52_bits = _mm256_castpd_si256(two52);
   __m256d big = zero;
@@ -263,19 +263,14 @@ constexpr double kTwo52 = 4503599627370496.0;
     const __m256i neg = _mm256_castpd_si256(_mm256_cmp_pd(x, zero, _CMP_LT_OQ));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(q + k), _mm256_sub_epi64(_mm256_xor_si256(m, neg), neg));
   }
-  for (; k < n; ++k) {
-    const double x = v[k] * inv_step, t = std::floor(std::fabs(x) + offset);
-    if (!(t < kTwo52)) return false;
-    const auto m = static_cast<std::int64_t>(t);
-    q[k] = x < 0 ? -m : m;
-  }
+  for (; k < n; ++k) q[k] = quantize(v[k] * inv_step, false, deadzone);
   return _mm256_movemask_pd(big) == 0;
 }
 void quantize_all(std::span<const double> v, double inv_step, std::span<std::int64_t> q, double deadzone = kDeadzone) {
   const std::size_t N = v.size();
   if (N == 0) return;
   q[0] = quantize(v[0] * inv_step, true);
-  if (have_avx2() && quantize_tail_avx2(v.data() + 1, inv_step, 0.5 - deadzone, q.data() + 1, N - 1)) return;
+  if (have_avx2() && quantize_tail_avx2(v.data() + 1, inv_step, deadzone, q.data() + 1, N - 1)) return;
   for (std::size_t k = 1; k < N; ++k) q[k] = quantize(v[k] * inv_step, false, deadzone);
 }
 

@@ -196,10 +196,11 @@ struct ResolvedSegment {
 };
 // Resolves segment c of a block of n frames, its references first (each segment once: `done`), `links` references
 // away from the segment asked for: bytes(c) gives channel c's bytes (c < segs.size()), valid for the whole block
-// (the walk may come back to c through a cycle before it fails); a failure is worded by error(channel, what). Version 7 reads a segment's header, resolves its references, then reads its body from the
-// first reference's correction models; before version 7 the body comes first. Damaged (spec §3.1): a reference to
-// the segment's own channel or to none, a path of references longer than kMaxReferenceDepth (a cycle recurses
-// until it is), an all-gap reference.
+// (the walk may come back to c through a cycle before it fails); a failure is worded by error(channel, what).
+// Version 7 reads a segment's header, resolves its references, then reads its body from the first reference's
+// correction models; before version 7 the body comes first. Damaged (spec §3.1): a reference to the segment's own
+// channel or to none, a path of references longer than kMaxReferenceDepth (a cycle recurses until it is), an
+// all-gap reference.
 Status resolve_segment(std::span<ResolvedSegment> segs, const std::function<Result<std::span<const std::uint8_t>>(std::size_t)>& bytes,
                        std::size_t c, std::size_t n, std::int64_t version, std::size_t links,
                        const std::function<Error(std::size_t, const std::string&)>& error);
