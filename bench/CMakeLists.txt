@@ -15,3 +15,7 @@ target_link_libraries(mocarc_msym_probe PRIVATE mocarc::archive_fmt mocarc_deps 
 add_executable(mocarc_context_probe mocarc_context_probe.cpp)
 target_include_directories(mocarc_context_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
 target_link_libraries(mocarc_context_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)
+# mocarc_tree_probe: an experiment: the coefficients as 5-bit symbols of a binary tree, decoded without branches (bench/README.md).
+add_executable(mocarc_tree_probe mocarc_tree_probe.cpp)
+target_include_directories(mocarc_tree_probe PRIVATE ${PROJECT_SOURCE_DIR}/libarchive_fmt/src)
+target_link_libraries(mocarc_tree_probe PRIVATE mocarc::archive_fmt mocarc_deps mocarc_warnings)
