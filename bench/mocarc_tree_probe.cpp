@@ -120,6 +120,8 @@ struct Decoder {
       std::uint16_t c0 = tm[(2 * node) & 31];
       const std::uint16_t c1 = tm[(2 * node + 1) & 31];
       unsigned bit = 0;
+#if defined(__x86_64__)
+      // GCC turns the portable selects below into a branch on the bit (measured: 0.86x); cmov by hand.
       asm("cmp %[b], %[c]\n\t"
           "cmovb %[b], %[r]\n\t"
           "cmovae %[nc], %[c]\n\t"
@@ -128,6 +130,12 @@ struct Decoder {
           : [r] "+r"(r), [c] "+r"(c), [p] "+r"(c0), [bit] "+q"(bit)
           : [b] "r"(bound), [nc] "r"(nc), [c1] "r"(c1)
           : "cc");
+#else
+      bit = code >= bound ? 1u : 0u;
+      r = bit ? r : bound;
+      c = bit ? nc : c;
+      c0 = bit ? c1 : c0;
+#endif
       code = c;
       range = r;
       tm[node] = adapt(pv, bit != 0);
