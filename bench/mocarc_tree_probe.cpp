@@ -18,8 +18,10 @@
 // --flat decodes v7 with get_v7_flat instead: one loop of decisions whose position in the unary chain (zero flag,
 // gt1, gt2, rest prefix) is a state, so that a coefficient's end is a select, not a loop exit.
 // --no-corrections codes the segments without their corrections (what the coefficients alone cost).
+// --levels 4: a tree of four decisions (16 leaves: 0, 1, lengths 2 to 7 with their bit, 14 + that bit for L >= 8,
+// then L - 7 by the adaptive gamma).
 //
-// Usage: mocarc_tree_probe [--ctx N] [--passes P] [--flat] [--no-corrections] FILE...
+// Usage: mocarc_tree_probe [--ctx N] [--levels 4|5] [--passes P] [--flat] [--no-corrections] FILE...
 //        (N: 0 band group x row, 1 band x class, 2 band x row)
 #include <algorithm>
 #include <array>
@@ -43,6 +45,8 @@ using namespace mocarc;
 using namespace mocarc::detail::dct;
 
 int g_ctx_mode = 0;
+unsigned g_levels = 5;  // --levels 4: a 16-leaf tree, lengths from 8 up escaped
+[[gnu::always_inline]] inline unsigned escape_length() { return 1u << (g_levels - 1); }  // L from which S escapes
 bool g_flat = false;            // --flat: v7 through get_v7_flat instead of get_v7
 bool g_no_corrections = false;  // --no-corrections: the segments without their corrections (the coefficients' share)
 constexpr unsigned kTreeLeaves = 32;
@@ -113,7 +117,7 @@ struct Decoder {
   [[gnu::always_inline]] unsigned tree5(std::uint16_t* tm) {
     unsigned node = 1;
     std::uint16_t pv = tm[1];
-    for (int level = 0; level < 5; ++level) {
+    for (unsigned level = 0; level < g_levels; ++level) {
       const std::uint64_t bound = (range >> kProbBits) * pv;
       std::uint64_t r = range - bound, c = code;
       const std::uint64_t nc = code - bound;
@@ -143,7 +147,7 @@ struct Decoder {
       pv = c0;
       norm();
     }
-    return node - 32;
+    return node - (1u << g_levels);
   }
   bool overrun() const { return false; }
 };
@@ -385,7 +389,8 @@ unsigned tree_symbol(std::uint64_t a, unsigned& L) {
   L = bit_length(a);
   if (L < 2) return static_cast<unsigned>(a);
   const unsigned msb = static_cast<unsigned>((a >> (L - 2)) & 1);
-  return (L >= 16 ? 30 : 2 + 2 * (L - 2)) + msb;
+  const unsigned esc = escape_length();
+  return (L >= esc ? 2 * esc - 2 : 2 + 2 * (L - 2)) + msb;
 }
 template <class C>
 void put_tree(const SegmentSymbols& s, Models& m, TreeModels& t, C& rc) {
@@ -399,12 +404,12 @@ void put_tree(const SegmentSymbols& s, Models& m, TreeModels& t, C& rc) {
     const unsigned S = tree_symbol(a, L);
     std::uint16_t* tm = t.tree[tree_context(k, sum)];
     unsigned node = 1;
-    for (int i = 4; i >= 0; --i) {
+    for (int i = static_cast<int>(g_levels) - 1; i >= 0; --i) {
       const unsigned b = (S >> i) & 1;
       rc.encode_bit(tm[node], b);
       node = 2 * node + b;
     }
-    if (S >= 30) put_gamma(rc, t.esc, L - 15);
+    if (S >= 2 * escape_length() - 2) put_gamma(rc, t.esc, L - escape_length() + 1);
     if (a != 0) rc.encode_direct(q < 0, 1);
     if (L >= 2) rc.encode_direct(a, L - 2);
     p4 = p3, p3 = p2, p2 = p1, p1 = std::min<std::uint64_t>(a, 1u << 20);
@@ -420,7 +425,7 @@ template <int Mode>
     std::uint16_t* tm = t.tree[tree_context<Mode>(k, sum)];
     const unsigned S = rc.tree5(tm);
     unsigned L = S < 2 ? S : (S >> 1) + 1;
-    if (S >= 30) [[unlikely]] L = static_cast<unsigned>(15 + get_gamma(rc, t.esc));
+    if (S >= 2 * escape_length() - 2) [[unlikely]] L = static_cast<unsigned>(escape_length() - 1 + get_gamma(rc, t.esc));
     const bool neg = rc.decode_direct(S != 0 ? 1u : 0u) != 0;
     const unsigned nlow = L >= 2 ? L - 2 : 0;
     const std::uint64_t low = rc.decode_direct(nlow);
@@ -472,9 +477,10 @@ int main(int argc, char** argv) {
     if (a == "--ctx" && first + 1 < argc) g_ctx_mode = std::atoi(argv[++first]);
     else if (a == "--passes" && first + 1 < argc) passes = std::atoi(argv[++first]);
     else if (a == "--flat") g_flat = true;
+    else if (a == "--levels" && first + 1 < argc) g_levels = std::atoi(argv[++first]) == 4 ? 4u : 5u;
     else if (a == "--no-corrections") g_no_corrections = true;
     else {
-      std::fprintf(stderr, "usage: mocarc_tree_probe [--ctx N] [--passes P] [--flat] [--no-corrections] FILE...\n");
+      std::fprintf(stderr, "usage: mocarc_tree_probe [--ctx N] [--levels 4|5] [--passes P] [--flat] [--no-corrections] FILE...\n");
       return 2;
     }
     ++first;
