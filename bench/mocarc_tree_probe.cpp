@@ -12,6 +12,8 @@
 //         its bit length L <= 15, 30 + that bit for L >= 16 (then L - 15 by an adaptive gamma); then the sign
 //         (direct, for q != 0) and the L - 2 bits below (direct).
 // Both start their models from tables counted on the same files (v7 also from Appendix A, the real table).
+// v7's loops are copied from mocarc_dct_segment.cpp rather than called, so that both variants go through the same
+// raw-bit reader and range decoder, inlined the same way (the library's decoder sits behind its header parsing).
 // Prints bytes and the time to decode every body, best of the passes, the two decoders alternated in one process.
 // The tree's decisions select their next model without a branch (cmov), the children's probabilities loaded
 // before the bit is known.
