@@ -492,7 +492,6 @@ int main(int argc, char** argv) {
   std::printf("| bound mm | v7 bytes (Appendix A) | v7 bytes (counted table) | tree bytes | change | v7 decode ns/coord | tree ns/coord | speed |\n|---|---|---|---|---|---|---|---|\n");
   for (double bound_mm : {0.1, 0.5, 1.0}) {
     std::vector<SegmentSymbols> segs;
-    std::vector<std::size_t> frames;
     std::size_t coords = 0;
     for (int f = first; f < argc; ++f) {
       auto rec = read_recording(argv[f]);
@@ -518,7 +517,6 @@ int main(int argc, char** argv) {
           if (gap[c]) continue;
           if (g_no_corrections) sym[c].corrections.clear();
           segs.push_back(std::move(sym[c]));
-          frames.push_back(n);
           coords += n;
         }
       }
@@ -526,20 +524,14 @@ int main(int argc, char** argv) {
     // Tables counted on these segments.
     auto v7_counts = std::vector<std::array<double, 2>>(sizeof(Models) / 2);
     auto tree_counts = std::vector<std::array<double, 2>>(sizeof(TreeModels) / 2);
-    auto head_counts = std::vector<std::array<double, 2>>(sizeof(Models) / 2);
     for (const auto& s : segs) {
       Models m;
       m.reset();
       Counter cv{reinterpret_cast<const std::uint16_t*>(&m), v7_counts};
       put_v7(s, m, cv);
       TreeModels t{};
-      Models mh;
-      mh.reset();
       Counter ct{reinterpret_cast<const std::uint16_t*>(&t), tree_counts};
-      Counter ch{reinterpret_cast<const std::uint16_t*>(&mh), head_counts};
-      put_head(s, mh, ch);
-      put_corrections(s, mh, ch);
-      // the tree's decisions alone
+      // the tree's decisions alone (its count, DC and corrections are v7's, counted above)
       struct Both {
         Counter& t;
         const std::uint16_t* tb;
@@ -552,13 +544,13 @@ int main(int argc, char** argv) {
       mx.reset();
       put_tree(s, mx, t, both);
     }
-    Models v7_table, tree_head;
+    Models v7_table;
     table_from(v7_counts, v7_table);
     TreeModels tree_table;
     table_from(tree_counts, tree_table);
     Models appendix;
     appendix.reset();
-    tree_head = v7_table;  // count, DC and corrections: the same decisions in both
+    const Models& tree_head = v7_table;  // count, DC and corrections: the same decisions in both
     std::size_t bytes_a = 0, bytes_v7 = 0, bytes_tree = 0;
     std::vector<Coded> cv7, ctree;
     for (const auto& s : segs) {
