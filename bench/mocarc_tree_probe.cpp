@@ -1,7 +1,7 @@
 // mocarc_tree_probe: an experiment, not a codec of mocarc. Measures a binarisation of the coefficients that a
-// decoder can read without branching on the decoded bits: the decoder is bound by its mispredicted branches
-// (bench/README.md), and v7's binarisation (spec §6.2: zero flag, gt1, gt2, a unary gamma prefix) branches after
-// nearly every decision.
+// decoder can read without branching on the decoded bits. v7's binarisation (spec §6.2: zero flag, gt1, gt2, a
+// unary gamma prefix) branches after nearly every decision, and earlier sessions took the decoder to be bound by
+// those mispredicted branches (bench/README.md; this probe's results, eleventh session, say it is not only that).
 //
 // The real encoder's segments are parsed back and every segment's body is coded twice with the same range coder
 // (spec §5.1's adaptive bits; direct bits in a buffer of their own, read by a branch-free reader in both):
@@ -115,8 +115,8 @@ struct Decoder {
     return bit;
   }
   [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n) { return raw.get(n); }
-  // 5 levels of the tree tm[1..31]; returns the leaf 0..31.
-  [[gnu::always_inline]] unsigned tree5(std::uint16_t* tm) {
+  // g_levels levels of the tree tm[1 .. 2^g_levels - 1]; returns the leaf, 0 .. 2^g_levels - 1.
+  [[gnu::always_inline]] unsigned tree_leaf(std::uint16_t* tm) {
     unsigned node = 1;
     std::uint16_t pv = tm[1];
     for (unsigned level = 0; level < g_levels; ++level) {
@@ -425,7 +425,7 @@ template <int Mode>
   for (std::size_t k = 1; k < K; ++k) {
     const std::uint64_t sum = p1 + (p2 + p3 + p4 + 1) / 2;
     std::uint16_t* tm = t.tree[tree_context<Mode>(k, sum)];
-    const unsigned S = rc.tree5(tm);
+    const unsigned S = rc.tree_leaf(tm);
     unsigned L = S < 2 ? S : (S >> 1) + 1;
     if (S >= 2 * escape_length() - 2) [[unlikely]] L = static_cast<unsigned>(escape_length() - 1 + get_gamma(rc, t.esc));
     const bool neg = rc.decode_direct(S != 0 ? 1u : 0u) != 0;
@@ -575,7 +575,6 @@ int main(int argc, char** argv) {
     for (int p = 0; p < passes; ++p) {
       for (int variant = 0; variant < 2; ++variant) {
         const auto t0 = std::chrono::steady_clock::now();
-        std::size_t check = 0;
         for (std::size_t i = 0; i < segs.size(); ++i) {
           const Coded& c = variant == 0 ? cv7[i] : ctree[i];
           Decoder rc(c.range.data(), c.range.size(), FastRaw(c.raw.data(), c.raw.size()));
@@ -588,7 +587,6 @@ int main(int argc, char** argv) {
             else if (g_ctx_mode == 1) get_tree<1>(rc, m, t, out);
             else get_tree<2>(rc, m, t, out);
           }
-          check += out.coefficients.size() + out.corrections.size();
           if (p == 0 && (out.coefficients != segs[i].coefficients || out.corrections != segs[i].corrections)) {
             std::fprintf(stderr, "variant %d: segment %zu decoded wrongly\n", variant, i);
             return 1;
@@ -596,7 +594,6 @@ int main(int argc, char** argv) {
         }
         const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(coords);
         (variant == 0 ? best_v7 : best_tree) = std::min(variant == 0 ? best_v7 : best_tree, ns);
-        if (check == 0) std::printf("-");
       }
     }
     std::printf("| %.1f | %zu | %zu | %zu | %+.2f %% | %.2f | %.2f | %.2fx |\n", bound_mm, bytes_a, bytes_v7, bytes_tree,
