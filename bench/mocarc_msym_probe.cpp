@@ -1,7 +1,8 @@
 // mocarc_msym_probe: an experiment, not a codec of mocarc. Measures what a multi-symbol adaptive range coder
 // would give mocarc-dct's segments instead of its binary coder (spec/CODEC-mocarc-dct.md §5; "v4" below is the
-// bitstream mocarc writes, v6 since 2026-12-15's seventh session, whose symbols are v4's; the probe's segments get
-// v6's header and, unlike v6, the length of one of their two streams):
+// bitstream mocarc writes: v6 from 2026-12-15's seventh session, whose symbols are v4's, v8 since 2026-12-19, whose
+// coefficient decisions are a tree's, not v4's: the probe's multi-symbol coding keeps v4's contexts; the probe's
+// segments get v6's header and, unlike v6, the length of one of their two streams):
 // the same symbols (the real encoder's coefficients and corrections, parsed back from its segments), the same
 // context choices where they apply, coded as 16-ary symbols with adaptive cumulative frequencies and raw bits in
 // a separate bit stream. Prints per bound: bytes of v4 and of the probe's coding, and the time of the entropy
@@ -532,8 +533,8 @@ int main(int argc, char** argv) {
       for (std::size_t r = g.raw.size(); r >= 0x80; r >>= 7) ++lenb;
       probe_bytes += header_bytes(g.sym) + g.rc.size() + g.raw.size() + lenb;
     }
-    // v4's adaptive binary decisions, for comparison with the probe's symbols.
-    std::vector<std::array<std::uint64_t, 2>> decisions(sizeof(Models) / sizeof(std::uint16_t), {0, 0});
+    // The bitstream's adaptive binary decisions (count_model_bits: version 8's), for comparison with the probe's symbols.
+    std::vector<std::array<std::uint64_t, 2>> decisions(sizeof(ModelsV8) / sizeof(std::uint16_t), {0, 0});
     for (auto& g : segs) count_model_bits(g.sym, g.n, decisions);
     std::uint64_t n_decisions = 0;
     for (const auto& [a, b] : decisions) n_decisions += a + b;

@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
   }
   const Scheme* dct = find_scheme("mocarc-dct");
   if (!dct) return 1;
-  std::vector<std::array<std::uint64_t, 2>> counts(sizeof(detail::dct::Models) / sizeof(std::uint16_t), {0, 0});
+  std::vector<std::array<std::uint64_t, 2>> counts(sizeof(detail::dct::ModelsV8) / sizeof(std::uint16_t), {0, 0});
   for (int a = 1; a < argc; ++a) {
     auto rec = read_recording(argv[a]);
     if (!rec) {

@@ -20,11 +20,14 @@
 // --flat decodes v7 with get_v7_flat instead: one loop of decisions whose position in the unary chain (zero flag,
 // gt1, gt2, rest prefix) is a state, so that a coefficient's end is a select, not a loop exit.
 // --no-corrections codes the segments without their corrections (what the coefficients alone cost).
+// --pairs decodes the tree variant two segments at a time, one coefficient of each in turn (two independent chains).
 // --levels 4: a tree of four decisions (16 leaves: 0, 1, lengths 2 to 7 with their bit, 14 + that bit for L >= 8,
 // then L - 7 by the adaptive gamma).
 //
-// Usage: mocarc_tree_probe [--ctx N] [--levels 4|5] [--passes P] [--flat] [--no-corrections] FILE...
-//        (N: 0 band group x row, 1 band x class, 2 band x row)
+// Usage: mocarc_tree_probe [--ctx N] [--levels 4|5] [--passes P] [--flat] [--pairs] [--no-corrections] FILE...
+//        (N: 0 band group min(band / 4, 3) x row, 1 band x class, 2 band x row, 3 min(band / 2, 7) x row)
+// The library's bitstream v8 (2026-12-19) is --levels 4 --ctx 3 with two changes this probe does not make: the
+// escape's gamma by row, and the band group taken on a 2048-frame scale of k (spec §6.1).
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -50,6 +53,7 @@ int g_ctx_mode = 0;
 unsigned g_levels = 5;  // --levels 4: a 16-leaf tree, lengths from 8 up escaped
 [[gnu::always_inline]] inline unsigned escape_length() { return 1u << (g_levels - 1); }  // L from which S escapes
 bool g_flat = false;            // --flat: v7 through get_v7_flat instead of get_v7
+bool g_pairs = false;            // --pairs: the tree variant decodes two segments interleaved
 bool g_no_corrections = false;  // --no-corrections: the segments without their corrections (the coefficients' share)
 constexpr unsigned kTreeLeaves = 32;
 constexpr unsigned kTreeContexts = kBands * kRestRows;  // the largest of the modes
@@ -60,6 +64,7 @@ template <int Mode = -1>
   switch (Mode >= 0 ? Mode : g_ctx_mode) {
     case 0: return std::min(band / 4, 3u) * kRestRows + rest_row(sum);
     case 1: return band * kClasses + magnitude_class(sum);
+    case 3: return std::min(band / 2, 7u) * kRestRows + rest_row(sum);
     default: return band * kRestRows + rest_row(sum);
   }
 }
@@ -439,6 +444,46 @@ template <int Mode>
   get_corrections(rc, m, s.corrections);
 }
 
+// --pairs: two segments' tree decodes interleaved, one coefficient of each per step (two independent chains of
+// decisions, neither branching on its bits), then each one's corrections.
+struct TreeLane {
+  Decoder rc;
+  Models* m;
+  TreeModels* t;
+  SegmentSymbols* s;
+  std::size_t K = 0, k = 1;
+  std::uint64_t p1 = 0, p2 = 0, p3 = 0, p4 = 0;
+};
+template <int Mode>
+[[gnu::always_inline]] inline void tree_step(TreeLane& x) {
+  const std::uint64_t sum = x.p1 + (x.p2 + x.p3 + x.p4 + 1) / 2;
+  std::uint16_t* tm = x.t->tree[tree_context<Mode>(x.k, sum)];
+  const unsigned S = x.rc.tree_leaf(tm);
+  unsigned L = S < 2 ? S : (S >> 1) + 1;
+  if (S >= 2 * escape_length() - 2) [[unlikely]] L = static_cast<unsigned>(escape_length() - 1 + get_gamma(x.rc, x.t->esc));
+  const bool neg = x.rc.decode_direct(S != 0 ? 1u : 0u) != 0;
+  const unsigned nlow = L >= 2 ? L - 2 : 0;
+  const std::uint64_t low = x.rc.decode_direct(nlow);
+  const std::uint64_t big = (std::uint64_t{2} << nlow) | (std::uint64_t{S & 1u} << nlow) | low;
+  const std::uint64_t a = L >= 2 ? big : S;
+  x.s->coefficients[x.k] = neg ? -static_cast<std::int64_t>(a) : static_cast<std::int64_t>(a);
+  x.p4 = x.p3, x.p3 = x.p2, x.p2 = x.p1, x.p1 = std::min<std::uint64_t>(a, 1u << 20);
+  ++x.k;
+}
+template <int Mode>
+[[gnu::noinline]] void get_tree_pair(TreeLane a, TreeLane b) {
+  a.K = get_head(a.rc, *a.m, a.s->coefficients);
+  b.K = get_head(b.rc, *b.m, b.s->coefficients);
+  while (a.k < a.K && b.k < b.K) {
+    tree_step<Mode>(a);
+    tree_step<Mode>(b);
+  }
+  while (a.k < a.K) tree_step<Mode>(a);
+  while (b.k < b.K) tree_step<Mode>(b);
+  get_corrections(a.rc, *a.m, a.s->corrections);
+  get_corrections(b.rc, *b.m, b.s->corrections);
+}
+
 // Counts of every decision by model (index from base), for the tables.
 struct Counter {
   const std::uint16_t* base;
@@ -481,8 +526,9 @@ int main(int argc, char** argv) {
     else if (a == "--flat") g_flat = true;
     else if (a == "--levels" && first + 1 < argc) g_levels = std::atoi(argv[++first]) == 4 ? 4u : 5u;
     else if (a == "--no-corrections") g_no_corrections = true;
+    else if (a == "--pairs") g_pairs = true;
     else {
-      std::fprintf(stderr, "usage: mocarc_tree_probe [--ctx N] [--levels 4|5] [--passes P] [--flat] [--no-corrections] FILE...\n");
+      std::fprintf(stderr, "usage: mocarc_tree_probe [--ctx N] [--levels 4|5] [--passes P] [--flat] [--pairs] [--no-corrections] FILE...\n");
       return 2;
     }
     ++first;
@@ -493,6 +539,7 @@ int main(int argc, char** argv) {
   for (double bound_mm : {0.1, 0.5, 1.0}) {
     std::vector<SegmentSymbols> segs;
     std::size_t coords = 0;
+    std::vector<std::size_t> seg_frames;
     for (int f = first; f < argc; ++f) {
       auto rec = read_recording(argv[f]);
       if (!rec) {
@@ -517,9 +564,14 @@ int main(int argc, char** argv) {
           if (gap[c]) continue;
           if (g_no_corrections) sym[c].corrections.clear();
           segs.push_back(std::move(sym[c]));
+          seg_frames.push_back(n);
           coords += n;
         }
       }
+    }
+    if (g_pairs && segs.size() % 2 == 1) {  // both variants decode the same even number of segments
+      coords -= seg_frames.back();
+      segs.pop_back();
     }
     // Tables counted on these segments.
     auto v7_counts = std::vector<std::array<double, 2>>(sizeof(Models) / 2);
@@ -575,7 +627,28 @@ int main(int argc, char** argv) {
     for (int p = 0; p < passes; ++p) {
       for (int variant = 0; variant < 2; ++variant) {
         const auto t0 = std::chrono::steady_clock::now();
-        for (std::size_t i = 0; i < segs.size(); ++i) {
+        if (variant == 1 && g_pairs) {
+          SegmentSymbols out2;
+          out2.coefficients.reserve(1 << 14);
+          out2.corrections.reserve(1 << 14);
+          for (std::size_t i = 0; i + 1 < segs.size(); i += 2) {
+            const Coded& c0 = ctree[i];
+            const Coded& c1 = ctree[i + 1];
+            Models m0 = tree_head, m1 = tree_head;
+            TreeModels tm0 = tree_table, tm1 = tree_table;
+            TreeLane l0{Decoder(c0.range.data(), c0.range.size(), FastRaw(c0.raw.data(), c0.raw.size())), &m0, &tm0, &out};
+            TreeLane l1{Decoder(c1.range.data(), c1.range.size(), FastRaw(c1.raw.data(), c1.raw.size())), &m1, &tm1, &out2};
+            if (g_ctx_mode == 0) get_tree_pair<0>(l0, l1);
+            else if (g_ctx_mode == 1) get_tree_pair<1>(l0, l1);
+            else get_tree_pair<2>(l0, l1);
+            if (p == 0 && (out.coefficients != segs[i].coefficients || out.corrections != segs[i].corrections ||
+                           out2.coefficients != segs[i + 1].coefficients || out2.corrections != segs[i + 1].corrections)) {
+              std::fprintf(stderr, "pairs: segments %zu, %zu decoded wrongly\n", i, i + 1);
+              return 1;
+            }
+          }
+        }
+        for (std::size_t i = 0; i < segs.size() && !(variant == 1 && g_pairs); ++i) {
           const Coded& c = variant == 0 ? cv7[i] : ctree[i];
           Decoder rc(c.range.data(), c.range.size(), FastRaw(c.raw.data(), c.raw.size()));
           Models m = variant == 0 ? v7_table : tree_head;
@@ -585,6 +658,7 @@ int main(int argc, char** argv) {
             TreeModels t = tree_table;
             if (g_ctx_mode == 0) get_tree<0>(rc, m, t, out);
             else if (g_ctx_mode == 1) get_tree<1>(rc, m, t, out);
+            else if (g_ctx_mode == 3) get_tree<3>(rc, m, t, out);
             else get_tree<2>(rc, m, t, out);
           }
           if (p == 0 && (out.coefficients != segs[i].coefficients || out.corrections != segs[i].corrections)) {

@@ -15,6 +15,7 @@
 
 #include "codec/mocarc_dct_format.hpp"
 #include "codec/mocarc_dct_init.hpp"
+#include "codec/mocarc_dct_rc.hpp"
 #include "codec/schemes.hpp"
 #include "mocarc/codec.hpp"
 #include "mocarc/recording_io.hpp"
@@ -628,6 +629,90 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   }
 }
 
+// spec §6.2 (version 8): the tree symbol covers every magnitude: each bit length 0 to 62 (with the bit below the
+// leading one 0 and 1, both signs; lengths from 8 escape) reads back as written.
+TEST(MocarcDct, TreeSymbolsCoverEveryMagnitude) {
+  using namespace detail::dct;
+  SegmentSymbols s;
+  s.coefficients.push_back(-12345);
+  for (unsigned L = 0; L <= 62; ++L)
+    for (std::uint64_t msb : {0u, 1u})
+      for (int sign : {1, -1}) {
+        if (L < 2 && (msb == 1 || (L == 0 && sign < 0))) continue;
+        const std::uint64_t a = L == 0 ? 0 : L == 1 ? 1 : (std::uint64_t{1} << (L - 1)) | (msb << (L - 2)) | ((std::uint64_t{1} << (L - 2)) - 1) / 3;
+        s.coefficients.push_back(sign * static_cast<std::int64_t>(a));
+      }
+  s.coefficients.push_back(1);
+  s.corrections = {{3, -1}, {4, 7}};
+  std::vector<std::uint8_t> bytes;
+  write_segment(s, 400, bytes);
+  SegmentSymbols r;
+  bool all_gap = true;
+  const Status st = read_segment(bytes, 400, r, all_gap);
+  ASSERT_TRUE(st.ok()) << st.error().message;
+  EXPECT_EQ(r.coefficients, s.coefficients);
+  EXPECT_EQ(r.corrections, s.corrections);
+}
+
+// spec §6.1 (version 8): the decoder's walk of the band groups is the defining division, for block lengths below,
+// at and above 2048 (the one-block layout goes to 8192 frames).
+TEST(MocarcDct, TreeBandWalkIsTheDivision) {
+  using namespace detail::dct;
+  for (std::size_t N : {1u, 2u, 6u, 240u, 400u, 960u, 2048u, 2050u, 5184u, 8192u}) {
+    TreeBandWalk walk(N);
+    for (std::size_t k = 1; k < N; ++k) ASSERT_EQ(walk.at(k), tree_band_group(k, N)) << "N " << N << " k " << k;
+  }
+  EXPECT_EQ(tree_band_group(2, 2048), 0u);
+  EXPECT_EQ(tree_band_group(3, 2048), 1u);
+  EXPECT_EQ(tree_band_group(191, 2048), 6u);
+  EXPECT_EQ(tree_band_group(192, 2048), 7u);
+  EXPECT_EQ(tree_band_group(24, 256), 7u);  // f = 192
+  EXPECT_EQ(tree_band_group(5, 8192), 0u);  // f = 1
+}
+
+// spec §6.2 (version 8): an escape whose bit length would exceed 62 (|q| >= 2^62) is damaged.
+TEST(MocarcDct, TreeEscapeBeyondTheLimitIsDamaged) {
+  using namespace detail::dct;
+  for (unsigned L : {62u, 63u}) {
+    ModelsV8 m;
+    m.reset();
+    RangeEncoder rc;
+    const auto gamma = [&](std::uint16_t* models, std::uint64_t v) {  // spec §5.4
+      const unsigned len = static_cast<unsigned>(std::bit_width(v));
+      for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(models[i], 1);
+      if (len < kGammaLen) rc.encode_bit(models[len - 1], 0);
+      rc.encode_direct(v, len - 1);
+    };
+    gamma(m.count, 3);          // K = 2
+    rc.encode_bit(m.dc_zero[0], 0);
+    std::uint16_t* tm = m.tree[tree_context(tree_band_group(1, 400), 0)];
+    unsigned node = 0;
+    for (unsigned i = kTreeLevels; i-- > 0;) {  // S = 15: an escape, the bit below the leading one 1
+      rc.encode_bit(tm[node], 1);
+      node = 2 * node + 2;
+    }
+    gamma(m.esc[0], L - (kTreeEscapeLength - 1));
+    rc.encode_direct(0, 1);                         // the sign
+    rc.encode_direct(~std::uint64_t{0}, L - 2);     // the bits below
+    gamma(m.ncorr, 1);
+    std::vector<std::uint8_t> bytes{0x00};
+    const std::vector<std::uint8_t>& range_part = rc.finish();
+    const std::vector<std::uint8_t>& raw_part = rc.raw();
+    bytes.insert(bytes.end(), range_part.begin(), range_part.end());
+    bytes.insert(bytes.end(), raw_part.rbegin(), raw_part.rend());
+    SegmentSymbols r;
+    bool all_gap = true;
+    const Status st = read_segment(bytes, 400, r, all_gap);
+    if (L == 62) {
+      ASSERT_TRUE(st.ok()) << st.error().message;
+      EXPECT_EQ(r.coefficients.at(1), static_cast<std::int64_t>((std::uint64_t{1} << 62) - 1));
+    } else {
+      ASSERT_FALSE(st.ok());
+      EXPECT_NE(st.error().message.find("coefficient out of range"), std::string::npos) << st.error().message;
+    }
+  }
+}
+
 // spec §3 (version 7): every header form reads back as written: the default step in the header byte alone, the
 // step fields, a coded weight, a weight byte, and a second reference with its signed weight byte. A predicted
 // segment's correction models start from the ones given (its reference's final ones, spec §5.2).
@@ -721,11 +806,13 @@ std::vector<long> spec_appendix(const std::string& heading) {
 }
 
 TEST(MocarcDct, SpecTablesAreTheCodes) {
-  const std::vector<long> a = spec_appendix("## Appendix A"), b = spec_appendix("## Appendix B");
-  ASSERT_EQ(a.size(), std::size(detail::dct::kInitProbs));
+  const std::vector<long> a = spec_appendix("## Appendix A"), b = spec_appendix("## Appendix B"), c = spec_appendix("## Appendix C");
+  ASSERT_EQ(a.size(), std::size(detail::dct::kInitProbsV8));
   ASSERT_EQ(b.size(), std::size(detail::dct::kInitProbsV3));
-  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], detail::dct::kInitProbs[i]) << "Appendix A value " << i;
+  ASSERT_EQ(c.size(), std::size(detail::dct::kInitProbs));
+  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], detail::dct::kInitProbsV8[i]) << "Appendix A value " << i;
   for (std::size_t i = 0; i < b.size(); ++i) EXPECT_EQ(b[i], detail::dct::kInitProbsV3[i]) << "Appendix B value " << i;
+  for (std::size_t i = 0; i < c.size(); ++i) EXPECT_EQ(c[i], detail::dct::kInitProbs[i]) << "Appendix C value " << i;
 }
 
 }  // namespace mocarc

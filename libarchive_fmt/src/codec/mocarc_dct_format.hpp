@@ -2,6 +2,7 @@
 // One place for every number of the bitstream; the spec section is named beside each.
 #pragma once
 
+#include <algorithm>
 #include <bit>
 #include <cstddef>
 #include <cstdint>
@@ -16,7 +17,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 7;       // spec §2: params "version" (3 to 6 are decoded too, spec §9)
+inline constexpr std::int64_t kFormatVersion = 8;       // spec §2: params "version" (3 to 7 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -67,7 +68,7 @@ inline constexpr unsigned kRestRows = 28;                // half-octaves of the 
 inline constexpr unsigned kMsbLengths = 16;              // rest_msb: prefix lengths 2..15 (15: and longer)
 inline constexpr unsigned kGammaLen = 64;                // unary prefix positions of an adaptive gamma code
 
-// Probability models of one segment; all start at kProbInit (spec §5.2).
+// Probability models of one segment of versions 4 to 7 (spec §9; their table is Appendix C, kInitProbs).
 struct Models {
   std::uint16_t zero[kBands * kClasses];      // coefficient k >= 1 is zero
   std::uint16_t gt1[4 * kClasses];            // |q| > 1
@@ -85,12 +86,37 @@ struct Models {
   void reset();
 };
 
-// spec §5.2 (version 7): the correction models, which a predicted segment starts from its (first) reference's
-// final ones.
+// Version 8 (spec §6.2): each coefficient k >= 1 is a symbol S of kTreeLevels bits, coded by a binary tree of
+// adaptive decisions (node i's children 2i + 1 and 2i + 2, leaf S = node - kTreeNodes) whose models are chosen by
+// tree_context; S = 0: q = 0; 1: |q| = 1; 2 + 2 (L - 2) + (bit L - 2 of |q|) for a bit length 2 <= L < 8;
+// 14 + that bit for L >= 8 (then L - 7 by an adaptive gamma with the models esc of its row). ModelsV8 is the
+// version's model table (spec §5.2; its initial values are Appendix A, kInitProbsV8).
+inline constexpr unsigned kTreeLevels = 4;
+inline constexpr unsigned kTreeNodes = (1u << kTreeLevels) - 1;        // 15 decisions' models per context
+inline constexpr unsigned kTreeEscapeLength = 1u << (kTreeLevels - 1);  // 8: bit lengths from here escape
+inline constexpr unsigned kTreeBandGroups = 8;                          // tree_band_group
+inline constexpr unsigned kTreeContexts = kTreeBandGroups * kRestRows;  // 224
+struct ModelsV8 {
+  std::uint16_t tree[kTreeContexts][kTreeNodes];  // the coefficient symbol's decisions, by context and node
+  std::uint16_t esc[kRestRows][kGammaLen];        // gamma prefix of L - 7 for a bit length L >= 8, by row (spec §6.1)
+  std::uint16_t count[kGammaLen];
+  std::uint16_t dc_zero[1];
+  std::uint16_t dc[kGammaLen];
+  std::uint16_t ncorr[kGammaLen];
+  std::uint16_t gap[kGammaLen];
+  std::uint16_t cmag[kGammaLen];
+  std::uint16_t csign[3];
+  std::uint16_t gap_run[kGammaLen];
+  void reset();
+};
+// spec §5.2 (versions 7 and 8): the correction models, which a predicted segment starts from its (first)
+// reference's final ones.
 struct CorrectionModels {
   std::uint16_t ncorr[kGammaLen], gap[kGammaLen], cmag[kGammaLen], csign[3], gap_run[kGammaLen];
-  void save(const Models& m);
-  void load(Models& m) const;
+  template <class M>
+  void save(const M& m);
+  template <class M>
+  void load(M& m) const;
 };
 
 // spec §6.1: band of coefficient index k >= 1.
@@ -146,6 +172,40 @@ inline unsigned rest_row(std::uint64_t s) {
   return r < kRestRows ? r : kRestRows - 1;
 }
 
+// spec §6.1 (version 8): the tree's band group of coefficient k >= 1 of a transform of length N: with f =
+// floor(2048 k / N), k's frequency on the scale of a 2048-point block, min(7, bit length of floor(f / 3)): f = 0-2
+// -> 0, 3-5 -> 1, 6-11 -> 2, 12-23 -> 3, 24-47 -> 4, 48-95 -> 5, 96-191 -> 6, >= 192 -> 7 (two bands of §6.1 each
+// at N = 2048). The scale keeps a short block's coefficients, which are of higher frequencies, out of the
+// contexts of a long block's first ones (bench/README.md, twelfth session).
+inline unsigned tree_band_group(std::size_t k, std::size_t N) {
+  const unsigned g = static_cast<unsigned>(std::bit_width(k * kDefaultBlockFrames / N / 3));
+  return g < kTreeBandGroups ? g : kTreeBandGroups - 1;
+}
+// tree_band_group for k = 1, 2, 3, ... in turn, without a division per coefficient: group g >= 1 starts at the
+// first k with floor(2048 k / N) >= 3 * 2^(g - 1), k = ceil(3 * 2^(g - 1) * N / 2048).
+class TreeBandWalk {
+ public:
+  explicit TreeBandWalk(std::size_t N) : N_(N), next_(first_k(1)) {}
+  // The group of k; k must not decrease from call to call.
+  [[gnu::always_inline]] unsigned at(std::size_t k) {
+    while (k >= next_) [[unlikely]] {
+      ++group_;
+      next_ = group_ + 1 < kTreeBandGroups ? first_k(group_ + 1) : ~std::size_t{0};
+    }
+    return group_;
+  }
+
+ private:
+  std::size_t first_k(unsigned g) const {
+    return ((std::size_t{3} << (g - 1)) * N_ + kDefaultBlockFrames - 1) / kDefaultBlockFrames;
+  }
+  std::size_t N_;
+  std::size_t next_;
+  unsigned group_ = 0;
+};
+// spec §6.1 (version 8): the tree's context, band group x row of the context sum.
+inline unsigned tree_context(unsigned band_group, std::uint64_t s) { return band_group * kRestRows + rest_row(s); }
+
 // What one segment holds once entropy-decoded (spec §4).
 struct SegmentSymbols {
   unsigned bound_shift = 0;
@@ -159,14 +219,14 @@ struct SegmentSymbols {
 };
 
 // Entropy-codes `s` for a block of n frames (spec §4–6). Appends to out.
-// init: the correction models to start from (version 7: the reference's final ones for a predicted segment;
+// init: the correction models to start from (versions 7 and 8: the reference's final ones for a predicted segment;
 // nullptr: the table's); final_models, if not null, receives the segment's final correction models.
 void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out,
                    const CorrectionModels* init = nullptr, CorrectionModels* final_models = nullptr);
-// The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of Models'
-// fields): counts[i][b] += 1 for every decision b with model i. What the initial table is trained from
-// (bench/mocarc_train_init.cpp). counts must have sizeof(Models) / 2 entries.
-// count_corrections = false leaves out the correction models' decisions (version 7: a predicted segment starts
+// The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of ModelsV8's
+// fields, version 8's): counts[i][b] += 1 for every decision b with model i. What the initial table is trained
+// from (bench/mocarc_train_init.cpp). counts must have sizeof(ModelsV8) / 2 entries.
+// count_corrections = false leaves out the correction models' decisions (versions 7 and 8: a predicted segment starts
 // them from its reference's, not from the table).
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts,
                       bool count_corrections = true);
@@ -174,17 +234,17 @@ void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::arr
 std::size_t direct_bits(const SegmentSymbols& s);
 // Parses a segment of bitstream `version` (kOldestVersion..kFormatVersion) for a block of n frames. all_gap is
 // set for a block without valid samples.
-// Version 7: a segment with a reference needs `init`, the final correction models of its (first) reference
+// Versions 7 and 8: a segment with a reference needs `init`, the final correction models of its (first) reference
 // (read_segment's final_models of that segment); final_models, if not null, receives this segment's.
 Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, bool& all_gap,
                     std::int64_t version = kFormatVersion, const CorrectionModels* init = nullptr,
                     CorrectionModels* final_models = nullptr);
-// The references of a segment from its header alone (version 7: what must be read before it), in s.reference
+// The references of a segment from its header alone (versions 7 and 8: what must be read before it), in s.reference
 // and s.reference2 (none for versions before 7, whose segments read_segment decodes alone).
 Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap,
                                std::int64_t version = kFormatVersion);
 // One segment of a block as the decoder resolves it (spec §3.1): its symbols, its coefficients after the
-// prediction, the longest path of references below it, and its final correction models (version 7: where a
+// prediction, the longest path of references below it, and its final correction models (versions 7 and 8: where a
 // segment predicted from it starts, spec §5.2).
 struct ResolvedSegment {
   bool done = false;  // resolved (the caller clears it for a new block)
@@ -197,7 +257,7 @@ struct ResolvedSegment {
 // Resolves segment c of a block of n frames, its references first (each segment once: `done`), `links` references
 // away from the segment asked for: bytes(c) gives channel c's bytes (c < segs.size()), valid for the whole block
 // (the walk may come back to c through a cycle before it fails); a failure is worded by error(channel, what).
-// Version 7 reads a segment's header, resolves its references, then reads its body from the first reference's
+// Versions 7 and 8 read a segment's header, resolve its references, then read its body from the first reference's
 // correction models; before version 7 the body comes first. Damaged (spec §3.1): a reference to the segment's own
 // channel or to none, a path of references longer than kMaxReferenceDepth (a cycle recurses until it is), an
 // all-gap reference.

@@ -106,6 +106,15 @@ class BasicRawBitReader {
     }
     return take(n_bits);
   }
+  // The same for 0 <= n_bits <= 56 without a branch on n_bits (version 8's coefficients: a sign bit or none, then
+  // 0 to 5 bits below the leading two).
+  [[gnu::always_inline]] std::uint64_t get_short(unsigned n_bits) {
+    if (have_ < n_bits) refill(n_bits);
+    const std::uint64_t v = (buf_ >> 1) >> (63 - n_bits);
+    buf_ <<= n_bits;
+    have_ -= n_bits;
+    return v;
+  }
   // The bytes holding the bits read: ceil(bits read / 8).
   std::size_t bytes_used() const { return size_ - left_ - (have_ >> 3); }
   // The bits of the last byte used after the last bit read (the padding) are zero.
@@ -282,6 +291,19 @@ class BasicRangeDecoder {
     return bit ? 1u : 0u;
   }
   [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) { return raw_.get(n_bits); }
+  [[gnu::always_inline]] std::uint64_t decode_direct_short(unsigned n_bits) { return raw_.get_short(n_bits); }
+  // spec §6.2 (version 8): the kLevels decisions of a tree symbol whose node i has its model at tm[i] and its
+  // children at 2i + 1 and 2i + 2; returns the leaf, 0 .. 2^kLevels - 1. No branch on a decoded bit: the two
+  // children's models are loaded before the bit is known, and the bit selects code, range and the next model
+  // (cmov). Measured against version 7's branchy binarisation in bench/mocarc_tree_probe.cpp.
+  template <unsigned kLevels>
+  [[gnu::always_inline]] unsigned decode_tree(std::uint16_t* tm) {
+    unsigned node = 0;
+    std::uint16_t pv = tm[0];
+    for (unsigned level = 0; level + 1 < kLevels; ++level) tree_decision<true>(tm, node, pv);
+    tree_decision<false>(tm, node, pv);
+    return node - ((1u << kLevels) - 1);
+  }
   // spec §4 step 7.
   bool finished_cleanly() const {
     if (raw_.overrun() || code_ >= range_) return false;
@@ -317,6 +339,44 @@ class BasicRangeDecoder {
   bool overrun() const { return raw_.overrun(); }
 
  private:
+  // One decision of decode_tree at node with model pv; kChildren: load the children's models (not at the leaves).
+  template <bool kChildren>
+  [[gnu::always_inline]] void tree_decision(std::uint16_t* tm, unsigned& node, std::uint16_t& pv) {
+    const std::uint64_t bound = (range_ >> kProbBits) * pv;
+    std::uint64_t r = range_ - bound, c = code_;
+    const std::uint64_t nc = code_ - bound;
+    std::uint16_t next = 0, next1 = 0;
+    if constexpr (kChildren) {
+      next = tm[2 * node + 1];
+      next1 = tm[2 * node + 2];
+    }
+    unsigned bit = 0;
+#if defined(__x86_64__) && defined(__GNUC__)
+    // GCC compiles the portable selects below into a branch on the bit (measured in the probe: 0.86x); cmov by hand.
+    asm("cmp %[b], %[c]\n\t"
+        "cmovb %[b], %[r]\n\t"
+        "cmovae %[nc], %[c]\n\t"
+        "cmovae %[n1], %w[n]\n\t"
+        "setae %b[bit]"
+        : [r] "+r"(r), [c] "+r"(c), [n] "+r"(next), [bit] "+q"(bit)
+        : [b] "r"(bound), [nc] "r"(nc), [n1] "r"(next1)
+        : "cc");
+#else
+    bit = code_ >= bound ? 1u : 0u;
+    r = bit ? r : bound;
+    c = bit ? nc : c;
+    next = bit ? next1 : next;
+#endif
+    code_ = c;
+    range_ = r;
+    tm[node] = adapt(pv, bit != 0);
+    node = 2 * node + 1 + bit;
+    pv = next;
+    if (range_ < kTop64) {
+      range_ <<= 32;
+      code_ = (code_ << 32) | next_word();
+    }
+  }
   [[gnu::always_inline]] std::uint32_t next_word() {
     if (pos_ + 4 <= size_) [[likely]] {
       const std::uint8_t* d = data_ + pos_;

@@ -12,7 +12,7 @@
 
 namespace mocarc::detail::dct {
 
-static_assert(sizeof(Models) == sizeof(kInitProbs), "Models and its initial table (spec Appendix A) must agree");
+static_assert(sizeof(Models) == sizeof(kInitProbs), "Models and its initial table (spec Appendix C, versions 4 to 7) must agree");
 constexpr bool init_probs_in_range() {
   for (std::uint16_t p : kInitProbs)
     if (p < 31 || p > 2017) return false;
@@ -24,24 +24,39 @@ static_assert(sizeof(ModelsV3) == sizeof(kInitProbsV3), "ModelsV3 and version 3'
 void ModelsV3::reset() { std::memcpy(static_cast<void*>(this), kInitProbsV3, sizeof(kInitProbsV3)); }
 
 void Models::reset() {
-  // Every segment starts from the fixed table of spec Appendix A (independent decoding, spec §5.2).
+  // Every segment (versions 4 to 7) starts from the fixed table of spec Appendix C (§5.2, §9).
   std::memcpy(static_cast<void*>(this), kInitProbs, sizeof(kInitProbs));
 }
 
-void CorrectionModels::save(const Models& m) {
+static_assert(sizeof(ModelsV8) == sizeof(kInitProbsV8), "ModelsV8 and its initial table (spec Appendix A) must agree");
+constexpr bool init_probs_v8_in_range() {
+  for (std::uint16_t p : kInitProbsV8)
+    if (p < 31 || p > 2017) return false;
+  return true;
+}
+static_assert(init_probs_v8_in_range(), "the range decoders renormalise once per bit: they need initial probabilities in [31, 2017]");
+void ModelsV8::reset() { std::memcpy(static_cast<void*>(this), kInitProbsV8, sizeof(kInitProbsV8)); }
+
+template <class M>
+void CorrectionModels::save(const M& m) {
   std::memcpy(ncorr, m.ncorr, sizeof ncorr);
   std::memcpy(gap, m.gap, sizeof gap);
   std::memcpy(cmag, m.cmag, sizeof cmag);
   std::memcpy(csign, m.csign, sizeof csign);
   std::memcpy(gap_run, m.gap_run, sizeof gap_run);
 }
-void CorrectionModels::load(Models& m) const {
+template <class M>
+void CorrectionModels::load(M& m) const {
   std::memcpy(m.ncorr, ncorr, sizeof ncorr);
   std::memcpy(m.gap, gap, sizeof gap);
   std::memcpy(m.cmag, cmag, sizeof cmag);
   std::memcpy(m.csign, csign, sizeof csign);
   std::memcpy(m.gap_run, gap_run, sizeof gap_run);
 }
+template void CorrectionModels::save(const Models&);
+template void CorrectionModels::save(const ModelsV8&);
+template void CorrectionModels::load(Models&) const;
+template void CorrectionModels::load(ModelsV8&) const;
 
 std::size_t transform_length(std::size_t n) {
   for (std::size_t m = std::max<std::size_t>(n, 1);; ++m)
@@ -67,17 +82,6 @@ template <class Coder>
   for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(m[i], 1);
   if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
   rc.encode_direct(v, len - 1);  // the leading 1 is implied
-}
-// spec §5.4: the same with the first bit below the leading 1 adaptive for a prefix length L >= 2, with model
-// msb[min(L, 15)] (v4: |q| - 2 of a coefficient; its L-2 lower bits stay direct).
-template <class Coder>
-[[gnu::always_inline]] inline void put_gamma_msb(Coder& rc, std::uint16_t* m, std::uint16_t* msb, std::uint64_t v) {
-  const unsigned len = bit_length(v);
-  for (unsigned i = 0; i + 1 < len; ++i) rc.encode_bit(m[i], 1);
-  if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
-  if (len < 2) return;
-  rc.encode_bit(msb[std::min(len, kMsbLengths - 1)], static_cast<unsigned>((v >> (len - 2)) & 1));
-  rc.encode_direct(v, len - 2);
 }
 template <class Decoder>
 [[gnu::always_inline]] inline bool get_gamma(Decoder& rc, std::uint16_t* m, std::uint64_t& v) {
@@ -157,10 +161,18 @@ std::uint64_t magnitude(std::int64_t v) {
 
 namespace {
 
+// spec §6.2 (version 8): the tree symbol S of a magnitude a, and a's bit length L.
+[[gnu::always_inline]] inline unsigned tree_symbol(std::uint64_t a, unsigned& L) {
+  L = bit_length(a);
+  if (L < 2) return static_cast<unsigned>(a);
+  const unsigned msb = static_cast<unsigned>((a >> (L - 2)) & 1);
+  return (L >= kTreeEscapeLength ? 2 * kTreeEscapeLength - 2 : 2 + 2 * (L - 2)) + msb;
+}
+
 // spec §4-§6: the symbols of a segment's body, through the range coder (write_segment) or the counter of
-// count_model_bits.
+// count_model_bits (version 8, the one mocarc writes).
 template <class Coder>
-[[gnu::always_inline]] inline void code_symbols(const SegmentSymbols& s, Models& m, Coder& rc) {
+[[gnu::always_inline]] inline void code_symbols(const SegmentSymbols& s, std::size_t N, ModelsV8& m, Coder& rc) {
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
   if (K >= 1) {
@@ -172,21 +184,22 @@ template <class Coder>
     }
   }
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;  // |q_{k-1}| ... |q_{k-4}|, DC excluded (spec §6.1)
+  TreeBandWalk bands(N);
   for (std::size_t k = 1; k < K; ++k) {
     const std::int64_t q = s.coefficients[k];
     const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
-    const unsigned band = coefficient_band(k), cls = magnitude_class(sum);
     const std::uint64_t a = magnitude(q);
-    rc.encode_bit(m.zero[band * kClasses + cls], a != 0);
-    if (a != 0) {
-      rc.encode_direct(q < 0, 1);
-      const unsigned g = std::min(band / 4, 3u) * kClasses + cls;
-      rc.encode_bit(m.gt1[g], a > 1);
-      if (a > 1) {
-        rc.encode_bit(m.gt2[g], a > 2);
-        if (a > 2) put_gamma_msb(rc, m.rest[rest_row(sum)], m.rest_msb[rest_row(sum)], a - 2);
-      }
-    }
+    // spec §6.2 (version 8): S's kTreeLevels bits from the root, then the escape, the sign, the bits below L - 2.
+    unsigned L = 0;
+    const unsigned S = tree_symbol(a, L);
+    std::uint16_t* tm = m.tree[tree_context(bands.at(k), sum)];
+    // level l's node is 2^l - 1 + (S's first l bits), its decision S's bit l from the top
+#pragma GCC unroll 4
+    for (unsigned l = 0; l < kTreeLevels; ++l)
+      rc.encode_bit(tm[(1u << l) - 1 + (S >> (kTreeLevels - l))], (S >> (kTreeLevels - 1 - l)) & 1);
+    if (S >= 2 * kTreeEscapeLength - 2) put_gamma(rc, m.esc[rest_row(sum)], L - kTreeEscapeLength + 1);
+    if (a != 0) rc.encode_direct(q < 0, 1);
+    if (L >= 2) rc.encode_direct(a, L - 2);
     prev4 = prev3;
     prev3 = prev2;
     prev2 = prev1;
@@ -255,12 +268,11 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
     put_leb128(out, s.reference2);
     out.push_back(static_cast<std::uint8_t>(static_cast<std::int8_t>(s.weight2)));
   }
-  (void)n;
-  Models m;
+  ModelsV8 m;
   m.reset();
   if (init) init->load(m);
   RangeEncoder rc;
-  code_symbols(s, m, rc);
+  code_symbols(s, transform_length(n), m, rc);
   if (final_models) final_models->save(m);
   // spec §3.2: the range-coded part, then the raw part's bytes from its last to its first (the decoder reads the
   // raw part backwards from the segment's end).
@@ -272,8 +284,7 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
 
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts,
                       bool count_corrections) {
-  (void)n;
-  Models m;
+  ModelsV8 m;
   m.reset();
   const auto* base = reinterpret_cast<const std::uint16_t*>(&m);
   ModelBitCounter c{base, counts};
@@ -281,21 +292,22 @@ void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::arr
     c.skip_from = static_cast<std::size_t>(m.ncorr - base);
     c.skip_to = static_cast<std::size_t>(m.gap_run + kGammaLen - base);
   }
-  code_symbols(s, m, c);
+  code_symbols(s, transform_length(n), m, c);
 }
 
 std::size_t direct_bits(const SegmentSymbols& s) {
-  Models m;
+  ModelsV8 m;
   m.reset();
   DirectBitCounter c;
-  code_symbols(s, m, c);
+  code_symbols(s, kDefaultBlockFrames, m, c);  // the direct bits do not depend on the contexts
   return c.bits;
 }
 
 namespace {
 
-// The contexts of the coefficient magnitudes (spec §6.1): versions 4 and 5's, and version 3's for its archives.
+// The contexts of the coefficient magnitudes (spec §6.1, §9): versions 4 to 7's, and version 3's for its archives.
 struct ContextsV4 {
+  static constexpr bool kTree = false;
   static constexpr unsigned kN = kClasses;
   static unsigned cls(std::uint64_t sum) { return magnitude_class(sum); }
   template <class Decoder>
@@ -305,12 +317,18 @@ struct ContextsV4 {
   }
 };
 struct ContextsV3 {
+  static constexpr bool kTree = false;
   static constexpr unsigned kN = kClassesV3;
   static unsigned cls(std::uint64_t sum) { return magnitude_class_v3(sum); }
   template <class Decoder>
   [[gnu::always_inline]] static bool rest(Decoder& rc, ModelsV3& m, std::uint64_t, unsigned cls, std::uint64_t& v) {
     return get_gamma(rc, m.rest[cls], v);
   }
+};
+
+// Version 8 (spec §6.2): the coefficients as tree symbols (read_body's first loop).
+struct ContextsV8 {
+  static constexpr bool kTree = true;
 };
 
 // spec §4-§6: the symbols of a segment's body. The decoder is a local whose address is never taken (everything
@@ -335,31 +353,62 @@ Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m) {
     s.coefficients[0] = q0;
   }
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
-  for (std::size_t k = 1; k < K; ++k) {
-    const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
-    const unsigned band = coefficient_band(k), cls = Ctx::cls(sum);
-    std::uint64_t a = 0;
-    std::int64_t q = 0;
-    if (rc.decode_bit(m.zero[band * Ctx::kN + cls])) {
-      const bool neg = rc.decode_direct(1) != 0;
-      const unsigned g = std::min(band / 4, 3u) * Ctx::kN + cls;
-      a = 1;
-      if (rc.decode_bit(m.gt1[g])) {
-        a = 2;
-        if (rc.decode_bit(m.gt2[g])) {
-          if (!Ctx::rest(rc, m, sum, cls, v) || v >= kMaxMagnitude)
-            return verification_error("mocarc-dct segment: coefficient out of range");
-          a = v + 2;
-        }
+  if constexpr (Ctx::kTree) {
+    TreeBandWalk bands(N);
+    // spec §6.2 (version 8): the tree symbol S, an escape's length, the sign, the bits below the leading two.
+    for (std::size_t k = 1; k < K; ++k) {
+      const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
+      const unsigned S = rc.template decode_tree<kTreeLevels>(m.tree[tree_context(bands.at(k), sum)]);
+      std::uint64_t a = 0;
+      bool neg = false;
+      if (S >= 2 * kTreeEscapeLength - 2) [[unlikely]] {
+        // L = 7 + v; |q| < 2^62 needs L <= 62
+        if (!get_gamma(rc, m.esc[rest_row(sum)], v) || v > 62 - (kTreeEscapeLength - 1))
+          return verification_error("mocarc-dct segment: coefficient out of range");
+        const unsigned L = kTreeEscapeLength - 1 + static_cast<unsigned>(v);
+        neg = rc.decode_direct(1) != 0;
+        a = (std::uint64_t{2} << (L - 2)) | (std::uint64_t{S & 1u} << (L - 2)) | rc.decode_direct(L - 2);
+      } else {
+        // S = 0, 1: |q| = S; S = 2 + 2 (L - 2) + msb for 2 <= L <= 7
+        neg = rc.decode_direct_short(S != 0 ? 1u : 0u) != 0;
+        const unsigned nlow = S >= 2 ? (S >> 1) - 1 : 0u;
+        const std::uint64_t low = rc.decode_direct_short(nlow);
+        a = S >= 2 ? (std::uint64_t{2} << nlow) | (std::uint64_t{S & 1u} << nlow) | low : S;
       }
-      q = with_sign(a, neg);
+      if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (coefficients)");
+      s.coefficients[k] = with_sign(a, neg);
+      prev4 = prev3;
+      prev3 = prev2;
+      prev2 = prev1;
+      prev1 = std::min<std::uint64_t>(a, 1u << 20);
     }
-    if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (coefficients)");
-    s.coefficients[k] = q;
-    prev4 = prev3;
-    prev3 = prev2;
-    prev2 = prev1;
-    prev1 = std::min<std::uint64_t>(a, 1u << 20);
+  } else {
+    for (std::size_t k = 1; k < K; ++k) {
+      const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
+      const unsigned band = coefficient_band(k), cls = Ctx::cls(sum);
+      std::uint64_t a = 0;
+      std::int64_t q = 0;
+      if (rc.decode_bit(m.zero[band * Ctx::kN + cls])) {
+        const bool neg = rc.decode_direct(1) != 0;
+        const unsigned g = std::min(band / 4, 3u) * Ctx::kN + cls;
+        a = 1;
+        if (rc.decode_bit(m.gt1[g])) {
+          a = 2;
+          if (rc.decode_bit(m.gt2[g])) {
+            if (!Ctx::rest(rc, m, sum, cls, v) || v >= kMaxMagnitude)
+              return verification_error("mocarc-dct segment: coefficient out of range");
+            a = v + 2;
+          }
+        }
+        q = with_sign(a, neg);
+      }
+      if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (coefficients)");
+      s.coefficients[k] = q;
+      prev4 = prev3;
+      prev3 = prev2;
+      prev2 = prev1;
+      prev1 = std::min<std::uint64_t>(a, 1u << 20);
+    }
   }
   // spec §6: the last coded coefficient is non-zero (K is the count up to the last non-zero one).
   if (K >= 1 && s.coefficients[K - 1] == 0)
@@ -440,22 +489,28 @@ Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, st
   return {};
 }
 
-// spec §3 and §3.2 (versions 6 and 7): the header, then the body: the range-coded part from its start, the raw
-// part from its end. Version 7: a predicted segment starts its correction models from `init` (spec §5.2).
-Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, std::int64_t version,
-                       const CorrectionModels* init, CorrectionModels* final_models) {
-  std::size_t pos = 0;
-  MOCARC_TRY(read_header_v6(bytes, s, version, pos));
-  const std::span<const std::uint8_t> body = bytes.subspan(pos);
-  Models m;
+// spec §3 and §3.2 (versions 6 to 8): the header, then the body: the range-coded part from its start, the raw
+// part from its end. Versions 7 and 8: a predicted segment starts its correction models from `init` (spec §5.2).
+template <class Ctx, class M>
+Status read_body_v6(std::span<const std::uint8_t> body, std::size_t n, SegmentSymbols& s, std::int64_t version,
+                    const CorrectionModels* init, CorrectionModels* final_models) {
+  M m;
   m.reset();
   if (version >= 7 && s.reference != kNoReference) {
     if (!init) return verification_error("mocarc-dct segment: its reference's correction models were not given");
     init->load(m);
   }
-  Status st = read_body<ContextsV4>(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
+  Status st = read_body<Ctx>(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
   if (st && final_models) final_models->save(m);
   return st;
+}
+Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, SegmentSymbols& s, std::int64_t version,
+                       const CorrectionModels* init, CorrectionModels* final_models) {
+  std::size_t pos = 0;
+  MOCARC_TRY(read_header_v6(bytes, s, version, pos));
+  const std::span<const std::uint8_t> body = bytes.subspan(pos);
+  if (version >= 8) return read_body_v6<ContextsV8, ModelsV8>(body, n, s, version, init, final_models);
+  return read_body_v6<ContextsV4, Models>(body, n, s, version, init, final_models);
 }
 
 // spec §3: whether the segment is the one byte of a block without valid samples (damaged if empty or longer).
