@@ -18,20 +18,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::int64_t version = 3 + data[0] % 6;
   const std::size_t n = kLengths[(data[0] / 6) % 4];
   const std::span<const std::uint8_t> segment(data + 1, size - 1);
-  static const CorrectionModels table_v7 = [] {
-    Models m;
+  const auto table_of = []<class M>(M m) {
     m.reset();
     CorrectionModels c;
     c.save(m);
     return c;
-  }();
-  static const CorrectionModels table_v8 = [] {
-    ModelsV8 m;
-    m.reset();
-    CorrectionModels c;
-    c.save(m);
-    return c;
-  }();
+  };
+  static const CorrectionModels table_v7 = table_of(Models{}), table_v8 = table_of(ModelsV8{});
   const CorrectionModels& table = version >= 8 ? table_v8 : table_v7;
   SegmentSymbols s;
   bool all_gap = false;
