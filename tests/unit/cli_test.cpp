@@ -1,6 +1,10 @@
 // CLI behaviour as a user meets it: exit codes (README "Exit codes"), messages, nothing half-written.
 #include <hdf5.h>
 
+#include <sstream>
+#include <string>
+#include <vector>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -150,6 +154,28 @@ TEST_F(Cli, InspectJsonShowsMetadataAndScheme) {
   EXPECT_EQ(j["recording"]["gap_samples"], 1);
   EXPECT_TRUE(j["scheme"].contains("name"));
   EXPECT_TRUE(j["scheme"].contains("params"));
+}
+
+TEST_F(Cli, InspectTableHasOneColumnPerAxis) {
+  // Names of unequal length: the table pads them, so that every row's separator and axes line up.
+  std::string text = kSmallTrc;
+  text.replace(text.find("\tB\t"), 3, "\tLongMarkerName\t");
+  const std::string in = dir.file("names.trc"), out = dir.file("n.mocarc");
+  test::write_text(in, text);
+  auto r = run_mocarc("pack " + q(in) + " -o " + q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = run_mocarc("inspect " + q(out));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::istringstream lines(r.out);
+  std::vector<std::string> rows;
+  for (std::string line; std::getline(lines, line);)
+    if (line.rfind("  marker ", 0) == 0 || line.rfind("  A ", 0) == 0 || line.rfind("  LongMarkerName ", 0) == 0)
+      rows.push_back(line);
+  ASSERT_EQ(rows.size(), 3u) << r.out;
+  for (const auto& row : rows) {
+    EXPECT_EQ(row.find('|'), rows[0].find('|')) << r.out;
+    EXPECT_EQ(row.size(), rows[0].size()) << r.out;
+  }
 }
 
 // A longer synthetic TRC: 3 markers x 400 frames of smooth motion with a gap.

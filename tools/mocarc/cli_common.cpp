@@ -1,8 +1,11 @@
+#include <algorithm>
 #include <charconv>
+#include <cstdio>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <string_view>
 
 #include "cli.hpp"
 #include "mocarc/format.hpp"
@@ -166,14 +169,25 @@ std::string summary_text(const ArchiveSummary& s) {
     o << "\n";
   }
   for (const auto& w : s.warnings) o << "warning       " << w << "\n";
-  o << "markers (max |error| mm x y z | error rate x y z):\n";
+  // One row per marker in fixed columns, the names padded to the longest, so that a column reads down.
+  std::size_t width = 6;
+  for (const auto& name : s.marker_names) width = std::max(width, name.size());
+  const auto row = [&](std::string_view name, std::string_view left, std::string_view right) {
+    o << "  " << name << std::string(width - std::min(width, name.size()), ' ') << left << "  |" << right << "\n";
+  };
+  const auto cell = [](const char* format, double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, format, v);
+    return std::string(b);
+  };
+  o << "markers (max |error| mm x y z | study error rate, eq. 2, x y z):\n";
+  row("marker", "       x       y       z", "         x         y         z");
   for (std::size_t m = 0; m < s.marker_names.size(); ++m) {
     const MarkerErrors& e = s.errors[m];
-    o << "  " << s.marker_names[m];
-    for (int a = 0; a < 3; ++a) o << "  " << fmt(e.max_abs_error_mm[a], 3);
-    o << "  |";
-    for (int a = 0; a < 3; ++a) o << "  " << fmt(e.error_rate[a], 3);
-    o << "\n";
+    std::string left, right;
+    for (int a = 0; a < 3; ++a) left += cell("%8.4f", e.max_abs_error_mm[a]);
+    for (int a = 0; a < 3; ++a) right += cell("%10.2e", e.error_rate[a]);
+    row(s.marker_names[m], left, right);
   }
   return o.str();
 }
