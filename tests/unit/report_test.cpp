@@ -419,6 +419,24 @@ TEST(ReportInput, FromSummary) {
   bool has_scheme = false;
   for (const auto& [k, v] : in.facts) has_scheme |= (k == "scheme" && v == "study-fft");
   EXPECT_TRUE(has_scheme);
+  EXPECT_EQ(in.axis_bound, 0.0) << "an error-rate target gives no per-axis bound";
+
+  s.target = {TargetKind::max_abs_error, 0.5};  // mm
+  EXPECT_DOUBLE_EQ(report_input_from_summary(s, "t", walking(10), std::nullopt).axis_bound, 0.5);
+  Recording in_metres = walking(10);
+  in_metres.units = "m";
+  EXPECT_DOUBLE_EQ(report_input_from_summary(s, "t", in_metres, std::nullopt).axis_bound, 0.0005);
+}
+
+TEST(ReportHtml, FrameErrorsCarryTheBoundsLimit) {
+  ReportInput in = sample_input(300);
+  auto html = render_report_html(in);
+  ASSERT_TRUE(html.ok()) << html.error().message;
+  EXPECT_NE(html->find("\"limit\":0,"), std::string::npos) << "no bound: no line";
+  in.axis_bound = 0.5;
+  html = render_report_html(in);
+  ASSERT_TRUE(html.ok()) << html.error().message;
+  EXPECT_NE(html->find("\"limit\":0.8660254"), std::string::npos) << "sqrt(3) x 0.5, the largest 3-D error";
 }
 
 // ---- headless browser ----

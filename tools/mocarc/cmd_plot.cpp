@@ -69,7 +69,9 @@ int run_plot(const PlotArgs& a, const CLI::App& sub) {
   }
   std::cout << "plot " << kind;
   if (rq.kind == PlotKind::trajectory) std::cout << " of " << rq.marker << " " << "XYZ"[rq.axis];
-  if (rq.kind == PlotKind::wireframe) std::cout << " at frame " << rq.frame << ", plane " << a.plane;
+  if (rq.kind == PlotKind::wireframe)
+    std::cout << " at frame index " << rq.frame << " (frame number "
+              << input->rebuilt.first_frame + static_cast<std::int64_t>(rq.frame) << "), plane " << a.plane;
   std::cout << " -> " << a.output << "\n";
   return 0;
 }

@@ -24,6 +24,9 @@ struct ReportInput {
   std::optional<Recording> original;   // --against: same markers and frames as `rebuilt`
   // Errors the encoder stored, per marker of `rebuilt` (shown when there is no original; may be empty).
   std::vector<MarkerErrors> stored_errors;
+  // The archive's per-axis bound |error| <= B in the units of `rebuilt`; 0 when its target is an error rate.
+  // The per-frame error plots draw sqrt(3) B, the largest 3-D error that bound allows.
+  double axis_bound = 0;
 };
 
 // Builds the facts and metadata of a report from an archive's summary (no file access).

@@ -201,6 +201,8 @@ Result<std::string> render_report_html(const ReportInput& in, const ReportLimits
     const auto bars = report::error_bars(report::frame_errors(rb, *orig), limits.error_bars);
     j += "{\"frames_per_bar\":";
     append_number(j, bars.frames_per_bar, 8);
+    j += ",\"limit\":";  // sqrt(3) x the per-axis bound, 0 for an error-rate target
+    append_number(j, std::sqrt(3.0) * in.axis_bound, 8);
     j += ",\"mean\":[";
     for (std::size_t i = 0; i < bars.mean.size(); ++i) {
       if (i) j += ',';
@@ -331,6 +333,8 @@ ReportInput report_input_from_summary(const ArchiveSummary& s, std::string title
   add("gap samples", std::to_string(s.n_gap_samples));
   if (!s.events.empty()) add("events", std::to_string(s.events.size()));
   in.stored_errors = s.errors;
+  const double mm_per_unit = millimetres_per_unit(rebuilt.units);
+  if (s.target.kind == TargetKind::max_abs_error && mm_per_unit > 0) in.axis_bound = s.target.value / mm_per_unit;
   in.rebuilt = std::move(rebuilt);
   in.original = std::move(original);
   return in;

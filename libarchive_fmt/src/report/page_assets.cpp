@@ -309,14 +309,23 @@ const char* const kReportJs = R"JS(
     var c = setup(cv), g = c.g, E = D.errors, n = E.mean.length, hi = 0;
     E.max.forEach(function (v) { if (v !== null) hi = Math.max(hi, v); });
     if (!(hi > 0)) hi = 1;
+    var lim = E.limit || 0; /* sqrt(3) x the per-axis bound: the largest 3-D error it allows */
     var dur = D.n_frames / D.rate, box = frame(c, 64, 14, 22, 38);
-    var t = axes(g, box, 0, dur, 0, hi * 1.05, "time (s)", "3-D error (" + D.units + ")");
+    var t = axes(g, box, 0, dur, 0, Math.max(hi, lim) * 1.08, "time (s)", "3-D error (" + D.units + ")");
     var bw = Math.max(1, (box.r - box.l) / n - (n < 300 ? 1 : 0));
     for (var i = 0; i < n; i++) {
       if (E.mean[i] === null) continue; /* no marker valid in both: no bar */
       var x = box.l + i / n * (box.r - box.l);
       g.fillStyle = "rgba(232,89,12,0.25)"; g.fillRect(x, t.Y(E.max[i]), bw, box.b - t.Y(E.max[i]));
       g.fillStyle = COL.rebuilt; g.fillRect(x, t.Y(E.mean[i]), bw, box.b - t.Y(E.mean[i]));
+    }
+    if (lim > 0) {
+      g.strokeStyle = "rgba(29,36,51,0.8)"; g.setLineDash([6, 4]); g.beginPath(); g.moveTo(box.l, t.Y(lim)); g.lineTo(box.r, t.Y(lim)); g.stroke(); g.setLineDash([]);
+      /* The label under the line's left end, on a pale box so that the bars behind it do not hide it. */
+      var label = "\u221a3 \u00d7 bound = " + fmt(lim, 4) + " " + D.units + ": the largest 3-D error the per-axis bound allows";
+      g.font = "11px system-ui, sans-serif";
+      g.fillStyle = "rgba(255,255,255,0.85)"; g.fillRect(box.l + 4, t.Y(lim) + 3, g.measureText(label).width + 8, 15);
+      g.fillStyle = "#1d2433"; g.fillText(label, box.l + 8, t.Y(lim) + 14);
     }
     var xc = t.X((D.anim_frames[state.idx] + 0.5) / D.rate);
     g.strokeStyle = "rgba(0,0,0,0.45)"; g.setLineDash([4, 3]); g.beginPath(); g.moveTo(xc, box.t); g.lineTo(xc, box.b); g.stroke(); g.setLineDash([]);

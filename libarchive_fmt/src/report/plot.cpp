@@ -329,9 +329,10 @@ void draw_frame_error(cairo_t* cr, const ReportInput& in, const PlotRequest& rq)
   double hi = 0;
   for (double v : bars.max) hi = std::max(hi, v);
   if (!(hi > 0)) hi = 1;
+  const double limit = std::sqrt(3.0) * in.axis_bound;  // the largest 3-D error the per-axis bound allows
   const double dur = rb.rate_hz > 0 ? static_cast<double>(rb.n_frames) / rb.rate_hz : 1.0;
   ax.x1 = dur;
-  ax.y1 = hi * 1.05;
+  ax.y1 = std::max(hi, limit) * 1.08;
   set(cr, kInk);
   text(cr, ax.l, 20, rq.title.empty() ? "Error per frame: mean over markers (solid), largest marker (light)" : rq.title,
        Align::left, 14, true);
@@ -346,6 +347,26 @@ void draw_frame_error(cairo_t* cr, const ReportInput& in, const PlotRequest& rq)
     set(cr, kRebuilt);
     cairo_rectangle(cr, x, ax.Y(bars.mean[i]), bw, ax.b - ax.Y(bars.mean[i]));
     cairo_fill(cr);
+  }
+  if (limit > 0) {
+    const double dash[] = {6, 4};
+    set(cr, kInk, 0.8);
+    cairo_set_line_width(cr, 1.2);
+    cairo_set_dash(cr, dash, 2, 0);
+    cairo_move_to(cr, ax.l, ax.Y(limit));
+    cairo_line_to(cr, ax.r, ax.Y(limit));
+    cairo_stroke(cr);
+    cairo_set_dash(cr, nullptr, 0, 0);
+    // The label under the line's left end, on a pale box so that the bars behind it do not hide it.
+    const std::string label = "√3 × bound = " + fmt(limit, 4) + " " + rb.units + ": the largest 3-D error the per-axis bound allows";
+    cairo_set_font_size(cr, 11);
+    cairo_text_extents_t e;
+    cairo_text_extents(cr, label.c_str(), &e);
+    cairo_set_source_rgba(cr, 1, 1, 1, 0.85);
+    cairo_rectangle(cr, ax.l + 4, ax.Y(limit) + 3, e.x_advance + 8, 16);
+    cairo_fill(cr);
+    set(cr, kInk);
+    text(cr, ax.l + 8, ax.Y(limit) + 15, label, Align::left, 11);
   }
 }
 
