@@ -175,6 +175,10 @@ TEST_F(Cli, InspectTableHasOneColumnPerAxis) {
   for (const auto& row : rows) {
     EXPECT_EQ(row.find('|'), rows[0].find('|')) << r.out;
     EXPECT_EQ(row.size(), rows[0].size()) << r.out;
+    std::istringstream words(row);
+    std::size_t n = 0;
+    for (std::string w; words >> w;) ++n;
+    EXPECT_EQ(n, 8u) << "a name, three errors, the separator, three rates, none run together: " << row;
   }
 }
 

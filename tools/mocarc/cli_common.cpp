@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cstdio>
 #include <cmath>
@@ -6,6 +7,7 @@
 #include <iostream>
 #include <sstream>
 #include <string_view>
+#include <vector>
 
 #include "cli.hpp"
 #include "mocarc/format.hpp"
@@ -169,26 +171,34 @@ std::string summary_text(const ArchiveSummary& s) {
     o << "\n";
   }
   for (const auto& w : s.warnings) o << "warning       " << w << "\n";
-  // One row per marker in fixed columns, the names padded to the longest, so that a column reads down.
-  std::size_t width = 6;
-  for (const auto& name : s.marker_names) width = std::max(width, name.size());
-  const auto row = [&](std::string_view name, std::string_view left, std::string_view right) {
-    o << "  " << name << std::string(width - std::min(width, name.size()), ' ') << left << "  |" << right << "\n";
-  };
+  // One row per marker in columns: the names padded to the longest, each number right-aligned to the widest
+  // of the table (an error-rate target's errors reach hundreds of mm), two spaces between, so a column reads down.
   const auto cell = [](const char* format, double v) {
     char b[32];
     std::snprintf(b, sizeof b, format, v);
     return std::string(b);
   };
-  o << "markers (max |error| mm x y z | study error rate, eq. 2, x y z):\n";
-  row("marker", "       x       y       z", "         x         y         z");
+  std::size_t name_w = 6, num_w = 6;
+  std::vector<std::array<std::string, 6>> cells(s.marker_names.size());
   for (std::size_t m = 0; m < s.marker_names.size(); ++m) {
-    const MarkerErrors& e = s.errors[m];
-    std::string left, right;
-    for (int a = 0; a < 3; ++a) left += cell("%8.4f", e.max_abs_error_mm[a]);
-    for (int a = 0; a < 3; ++a) right += cell("%10.2e", e.error_rate[a]);
-    row(s.marker_names[m], left, right);
+    name_w = std::max(name_w, s.marker_names[m].size());
+    for (int a = 0; a < 3; ++a) {
+      cells[m][a] = cell("%.4f", s.errors[m].max_abs_error_mm[a]);
+      cells[m][3 + a] = cell("%.2e", s.errors[m].error_rate[a]);
+      num_w = std::max({num_w, cells[m][a].size(), cells[m][3 + a].size()});
+    }
   }
+  const auto row = [&](std::string_view name, const std::array<std::string, 6>& c) {
+    o << "  " << name << std::string(name_w - std::min(name_w, name.size()), ' ');
+    for (int i = 0; i < 6; ++i) {
+      if (i == 3) o << "  |";
+      o << std::string(2 + num_w - std::min(num_w, c[i].size()), ' ') << c[i];
+    }
+    o << "\n";
+  };
+  o << "markers (max |error| mm x y z | study error rate, eq. 2, x y z):\n";
+  row("marker", {"x", "y", "z", "x", "y", "z"});
+  for (std::size_t m = 0; m < s.marker_names.size(); ++m) row(s.marker_names[m], cells[m]);
   return o.str();
 }
 
