@@ -359,6 +359,7 @@ void draw_frame_error(cairo_t* cr, const ReportInput& in, const PlotRequest& rq)
     cairo_set_dash(cr, nullptr, 0, 0);
     // The label under the line's left end, on a pale box so that the bars behind it do not hide it.
     const std::string label = "√3 × bound = " + fmt(limit, 4) + " " + rb.units + ": the largest 3-D error the per-axis bound allows";
+    cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);  // as text() draws it
     cairo_set_font_size(cr, 11);
     cairo_text_extents_t e;
     cairo_text_extents(cr, label.c_str(), &e);
