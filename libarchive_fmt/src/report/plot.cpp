@@ -39,14 +39,20 @@ std::string fmt(double v, int digits = 4) {
   return s;
 }
 
-enum class Align { left, centre, right };
-void text(cairo_t* cr, double x, double y, const std::string& s, Align a = Align::left, double size = 12,
-          bool bold = false) {
+// Selects the face text() draws in and returns the advance of s in it.
+double text_width(cairo_t* cr, const std::string& s, double size = 12, bool bold = false) {
   cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, bold ? CAIRO_FONT_WEIGHT_BOLD : CAIRO_FONT_WEIGHT_NORMAL);
   cairo_set_font_size(cr, size);
   cairo_text_extents_t e;
   cairo_text_extents(cr, s.c_str(), &e);
-  const double dx = a == Align::left ? 0 : a == Align::centre ? -e.x_advance / 2 : -e.x_advance;
+  return e.x_advance;
+}
+
+enum class Align { left, centre, right };
+void text(cairo_t* cr, double x, double y, const std::string& s, Align a = Align::left, double size = 12,
+          bool bold = false) {
+  const double w = text_width(cr, s, size, bold);
+  const double dx = a == Align::left ? 0 : a == Align::centre ? -w / 2 : -w;
   cairo_move_to(cr, x + dx, y);
   cairo_show_text(cr, s.c_str());
 }
@@ -359,12 +365,9 @@ void draw_frame_error(cairo_t* cr, const ReportInput& in, const PlotRequest& rq)
     cairo_set_dash(cr, nullptr, 0, 0);
     // The label under the line's left end, on a pale box so that the bars behind it do not hide it.
     const std::string label = "√3 × bound = " + fmt(limit, 4) + " " + rb.units + ": the largest 3-D error the per-axis bound allows";
-    cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);  // as text() draws it
-    cairo_set_font_size(cr, 11);
-    cairo_text_extents_t e;
-    cairo_text_extents(cr, label.c_str(), &e);
+    const double w = text_width(cr, label, 11);
     cairo_set_source_rgba(cr, 1, 1, 1, 0.85);
-    cairo_rectangle(cr, ax.l + 4, ax.Y(limit) + 3, e.x_advance + 8, 16);
+    cairo_rectangle(cr, ax.l + 4, ax.Y(limit) + 3, w + 8, 16);
     cairo_fill(cr);
     set(cr, kInk);
     text(cr, ax.l + 8, ax.Y(limit) + 15, label, Align::left, 11);
