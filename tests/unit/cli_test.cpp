@@ -307,5 +307,27 @@ TEST_F(Cli, PartialUnpackSelectsMarkersAndTime) {
   EXPECT_EQ(run_mocarc("unpack " + q(out) + " -o " + q(dir.file("c.csv")) + " --markers Nope").exit_code, 2);
 }
 
+// A time range that holds no frame is refused, naming the archive and the recording's end, and writes nothing.
+// (The fixture: 4 frames at 100 Hz, at 0, 0.01, 0.02 and 0.03 s.)
+TEST_F(Cli, UnpackOfAnEmptyTimeRangeIsAUsageError) {
+  const std::string out = dir.file("a.mocarc");
+  ASSERT_EQ(run_mocarc("pack " + q(trc()) + " -o " + q(out)).exit_code, 0);
+  const std::string csv = dir.file("b.csv");
+  auto r = run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.035");
+  expect_failure(r, 2, "a.mocarc");
+  EXPECT_NE(r.err.find("4 frames at 100 Hz, the last at 0.03 s"), std::string::npos) << r.err;
+  r = run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.011 --to 0.019");
+  expect_failure(r, 2, "no frame lies in [0.011 s, 0.019 s)");
+  expect_failure(run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.02 --to 0.01"), 2, "--to must be after --from");
+  EXPECT_EQ(test::count_files(dir.path()), 2);  // small.trc and a.mocarc: no output was written
+  // The last frame alone, and a --to past the end, which stops at the last frame.
+  r = run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.03 --to 5");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto b = read_recording(csv);
+  ASSERT_TRUE(b.ok()) << b.error().message;
+  EXPECT_EQ(b->n_frames, 1u);
+  EXPECT_EQ(b->first_frame, 4);
+}
+
 }  // namespace
 }  // namespace mocarc

@@ -1,6 +1,7 @@
 // mocarc unpack: decode an archive (whole, or some markers over a time range) to TRC, CSV or C3D.
 #include <cmath>
 #include <iostream>
+#include <sstream>
 
 #include "cli.hpp"
 #include "mocarc/recording_io.hpp"
@@ -44,7 +45,20 @@ int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
     if (!(a.to_s >= 0)) return fail(usage_error("--to must be >= 0 seconds"));
     sel.frame_end = std::min<std::size_t>(s.n_frames, static_cast<std::size_t>(std::ceil(a.to_s * s.rate_hz - 1e-9)));
   }
-  if (sel.frame_end && *sel.frame_end <= sel.frame_begin) return fail(usage_error("--to must be after --from"));
+  if (sub.count("--from") && sub.count("--to") && !(a.to_s > a.from_s)) return fail(usage_error("--to must be after --from"));
+  // A range that holds no frame is refused, not written as an empty recording. Frame f is at f / rate seconds.
+  const std::size_t end = sel.frame_end.value_or(s.n_frames);
+  if ((sub.count("--from") || sub.count("--to")) && end <= sel.frame_begin) {
+    std::ostringstream m;
+    m << a.archive << ": ";
+    if (sel.frame_begin >= s.n_frames)
+      m << "--from " << a.from_s << " s is after the recording's last frame (" << s.n_frames << " frames at "
+        << s.rate_hz << " Hz, the last at " << (s.n_frames == 0 ? 0.0 : static_cast<double>(s.n_frames - 1) / s.rate_hz)
+        << " s)";
+    else
+      m << "no frame lies in [" << a.from_s << " s, " << a.to_s << " s) at " << s.rate_hz << " Hz";
+    return fail(usage_error(m.str()));
+  }
   timing::Scope t_decode("unpack: decode");
   auto rec = reader->decode(sel);
   if (!rec) return fail(rec.error());
