@@ -91,6 +91,9 @@ TEST_F(Cli, BadUsageIsExit2) {
   EXPECT_EQ(run_mocarc("pack " + q(trc()) + " -o x.mocarc --max-error 0.5 --max-relative-error 0.1").exit_code, 2);
   EXPECT_EQ(run_mocarc("frobnicate").exit_code, 2);
   EXPECT_EQ(run_mocarc("pack " + q(trc()) + " -o x.mocarc --meta novalue").exit_code, 2);
+  // One value per key: a repeated key is refused rather than the first value silently lost.
+  expect_failure(run_mocarc("pack " + q(trc()) + " -o x.mocarc --meta performer=A --meta piece=P --meta performer=B"), 2,
+                 "--meta performer is given twice ('A' and 'B')");
   EXPECT_FALSE(std::filesystem::exists("x.mocarc"));
 }
 

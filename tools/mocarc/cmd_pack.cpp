@@ -82,6 +82,9 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
     for (char c : key)
       if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.'))
         return fail(usage_error("--meta key '" + key + "' may use only letters, digits, '_', '-' and '.'"));
+    // The container keeps one value per key: a second one would silently replace the first.
+    for (const auto& [k, v] : s.metadata)
+      if (k == key) return fail(usage_error("--meta " + key + " is given twice ('" + v + "' and '" + kv.substr(eq + 1) + "')"));
     s.metadata.emplace_back(key, kv.substr(eq + 1));
   }
   std::error_code ec;
