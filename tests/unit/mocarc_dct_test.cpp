@@ -670,6 +670,30 @@ TEST(MocarcDct, TreeBandWalkIsTheDivision) {
   EXPECT_EQ(tree_band_group(5, 8192), 0u);  // f = 1
 }
 
+// spec §7.1: the transform length is the smallest 2^a 3^b 5^c >= n; checked against the definition by trial
+// division for every block length up to 2^14 and a few far beyond.
+TEST(MocarcDct, TransformLengthIsTheSmallestTwoThreeFiveNumber) {
+  using namespace detail::dct;
+  auto smooth = [](std::size_t m) {  // every prime factor at most 5
+    for (std::size_t f = 2; f <= m; ++f)
+      for (; m % f == 0; m /= f)
+        if (f > 5) return false;
+    return true;
+  };
+  EXPECT_FALSE(is_transform_length(0));
+  std::size_t expect = 1;
+  for (std::size_t n = 1; n <= (1u << 14); ++n) {
+    ASSERT_EQ(is_transform_length(n), smooth(n)) << n;
+    if (expect < n) expect = n;
+    while (!smooth(expect)) ++expect;
+    ASSERT_EQ(transform_length(n), expect) << n;
+  }
+  EXPECT_EQ(transform_length(2049), 2160u);
+  EXPECT_EQ(transform_length((std::size_t{1} << 20) + 1), 1049760u);  // 2^5 3^8 5
+  EXPECT_TRUE(is_transform_length(std::size_t{1} << 62));
+  EXPECT_FALSE(is_transform_length((std::size_t{1} << 62) * 3 / 2 + 7));
+}
+
 // spec §6.2 (version 8): an escape whose bit length would exceed 62 (|q| >= 2^62) is damaged.
 TEST(MocarcDct, TreeEscapeBeyondTheLimitIsDamaged) {
   using namespace detail::dct;

@@ -331,8 +331,9 @@ void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<
 // spec §7.1: whether n >= 1 is a transform length, 2^a 3^b 5^c.
 inline bool is_transform_length(std::size_t n) {
   if (n == 0) return false;
-  for (std::size_t f : {2u, 3u, 5u})
-    while (n % f == 0) n /= f;
+  n >>= std::countr_zero(n);  // the factors 2 at once: a loop of divisions by 2 was 0.4 % of the bench's profile
+  while (n % 3 == 0) n /= 3;  // divisions by constants: multiplications
+  while (n % 5 == 0) n /= 5;
   return n == 1;
 }
 std::size_t transform_length(std::size_t n);

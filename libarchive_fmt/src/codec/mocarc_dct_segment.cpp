@@ -583,6 +583,21 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   return read_body<ContextsV3>(RangeDecoderV4(body.data(), body.size()), n, s, m);
 }
 
+namespace {
+// segment_coefficients' usual case (every value in the 64-bit range it checks): q[k] += pred[k], in three runs:
+// both references, then the longer one alone (one reference: that). Compiled for AVX2 too, whose 64-bit products
+// GCC builds from 32-bit ones four at a time.
+[[gnu::target_clones("avx2", "default")]] void add_predictions(std::int64_t* q, const std::int64_t* r1, std::size_t n1,
+                                                                const std::int64_t* r2, std::size_t n2, std::int64_t w,
+                                                                std::int64_t w2) {
+  constexpr std::int64_t kHalf = 1 << (kWeightShift - 1);
+  const std::size_t both = std::min(n1, n2);
+  for (std::size_t k = 0; k < both; ++k) q[k] += (r1[k] * w + r2[k] * w2 + kHalf) >> kWeightShift;
+  for (std::size_t k = both; k < n1; ++k) q[k] += (r1[k] * w + kHalf) >> kWeightShift;
+  for (std::size_t k = both; k < n2; ++k) q[k] += (r2[k] * w2 + kHalf) >> kWeightShift;
+}
+}  // namespace
+
 Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
                             std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
   q.assign(s.coefficients.begin(), s.coefficients.end());
@@ -601,13 +616,8 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
   for (std::int64_t r : ref2_q) out_of_range |= (static_cast<std::uint64_t>(r) + (std::uint64_t{1} << 54)) >> 55;
   for (std::int64_t d : q) out_of_range |= (static_cast<std::uint64_t>(d) + (std::uint64_t{1} << 60)) >> 61;
   const auto w = static_cast<std::int64_t>(s.weight);
-  if (out_of_range == 0) {  // in three runs: both references, then the longer one alone (one reference: that)
-    const auto w2 = static_cast<std::int64_t>(s.weight2);
-    constexpr std::int64_t kHalf = 1 << (kWeightShift - 1);
-    const std::size_t both = std::min(ref_q.size(), ref2_q.size());
-    for (std::size_t k = 0; k < both; ++k) q[k] += (ref_q[k] * w + ref2_q[k] * w2 + kHalf) >> kWeightShift;
-    for (std::size_t k = both; k < ref_q.size(); ++k) q[k] += (ref_q[k] * w + kHalf) >> kWeightShift;
-    for (std::size_t k = both; k < ref2_q.size(); ++k) q[k] += (ref2_q[k] * w2 + kHalf) >> kWeightShift;
+  if (out_of_range == 0) {
+    add_predictions(q.data(), ref_q.data(), ref_q.size(), ref2_q.data(), ref2_q.size(), w, s.weight2);
     return {};
   }
   for (std::size_t k = 0; k < P; ++k) {
