@@ -61,8 +61,16 @@ const std::array<double, kBitsTableSize>& coefficient_bits_table() {
   }();
   return table;
 }
+// Above the table, 2 log2(a) = 2 log2(a >> s) + 2 s for the shift s that brings a into [2048, 4096): within
+// 2 log2(1 + 1/2048) = 0.0014 bits of the formula, without a call of log2 (at 0.1 mm, where magnitudes pass 4096
+// often, log2 and llround were 2.9 % of the bench's profile).
+inline unsigned table_shift(std::uint64_t a) {  // a >= kBitsTableSize
+  return static_cast<unsigned>(std::bit_width(a)) - static_cast<unsigned>(std::bit_width(kBitsTableSize - 1));
+}
 inline double coefficient_bits(std::uint64_t a, const std::array<double, kBitsTableSize>& table) {
-  return a < kBitsTableSize ? table[a] : coefficient_bits_formula(a);
+  if (a < kBitsTableSize) return table[a];
+  const unsigned sh = table_shift(a);
+  return table[a >> sh] + 2.0 * sh;
 }
 
 // The same in fixed point (1/1024 bit), for ranking reference candidates: integer sums have no dependent
@@ -78,7 +86,9 @@ const std::array<std::uint32_t, kBitsTableSize>& coefficient_bits_fixed_table() 
   return table;
 }
 inline std::uint64_t coefficient_bits_fixed(std::uint64_t a, const std::array<std::uint32_t, kBitsTableSize>& table) {
-  return a < kBitsTableSize ? table[a] : static_cast<std::uint64_t>(std::llround(coefficient_bits_formula(a) * kFixedBitsScale));
+  if (a < kBitsTableSize) return table[a];
+  const unsigned sh = table_shift(a);  // as coefficient_bits
+  return table[a >> sh] + std::uint64_t{2 * static_cast<std::uint64_t>(kFixedBitsScale)} * sh;
 }
 
 // Estimated correction bits per frame of a block whose error is Gaussian with variance var: P(|e| > bound) =
