@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <map>
 #include <regex>
 #include <sstream>
@@ -177,12 +178,20 @@ TEST_F(CliViews, PlotSvgHasDrawing) {
 TEST_F(CliViews, PlotBadRequestsAreUsageErrors) {
   const std::string out = dir.file("x.png");
   const std::string a = "plot " + q(archive()) + " ";
-  EXPECT_EQ(run_mocarc(a + "--kind pie -o " + q(out)).exit_code, 2);
+  auto pie = run_mocarc(a + "--kind pie -o " + q(out));
+  EXPECT_EQ(pie.exit_code, 2);
+  EXPECT_NE(pie.err.find("use wireframe, trajectory, spectrum or error"), std::string::npos) << pie.err;  // as --help
   EXPECT_EQ(run_mocarc(a + "--kind wireframe -o " + q(dir.file("x.jpg"))).exit_code, 2);
   EXPECT_EQ(run_mocarc(a + "--kind error -o " + q(out)).exit_code, 2);  // needs --against
-  EXPECT_EQ(run_mocarc(a + "--kind trajectory --marker NOSUCH -o " + q(out)).exit_code, 2);
+  // What the recording lacks is said with the archive's name, as the other commands' messages name their file.
+  const std::string name = std::filesystem::path(archive()).filename().string();
+  auto r = run_mocarc(a + "--kind trajectory --marker NOSUCH -o " + q(out));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(name + ": no marker named \"NOSUCH\""), std::string::npos) << r.err;
   EXPECT_EQ(run_mocarc(a + "--kind trajectory --axis w -o " + q(out)).exit_code, 2);
-  EXPECT_EQ(run_mocarc(a + "--kind wireframe --frame 100000 -o " + q(out)).exit_code, 2);
+  r = run_mocarc(a + "--kind wireframe --frame 100000 -o " + q(out));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(name + ": frame index 100000 is out of range"), std::string::npos) << r.err;
   EXPECT_EQ(run_mocarc(a + "--kind wireframe --plane ab -o " + q(out)).exit_code, 2);
   EXPECT_EQ(test::count_files(dir.path()), 0) << "a failed plot left a file";
   test::write_text(out, "x");

@@ -34,9 +34,10 @@ int run_plot(const PlotArgs& a, const CLI::App& sub) {
   if (kind == "spectrum") kind = "trajectory";
   if (kind == "error") kind = "frame-error";
   auto k = parse_plot_kind(kind);
-  if (!k) return fail(usage_error(k.error().message + " (also: spectrum, error)"));
-  if (*k == PlotKind::error_vs_coefficients)
+  if (k && *k == PlotKind::error_vs_coefficients)
     return fail(usage_error("the error-vs-coefficients curves come from a recording, not an archive: use mocarc study"));
+  if (!k)  // the kinds --help lists (the library's message names error-vs-coefficients, which plot refuses)
+    return fail(usage_error("unknown plot kind \"" + a.kind + "\"; use wireframe, trajectory, spectrum or error (frame-error)"));
   rq.kind = *k;
   auto plane = parse_plane(a.plane);
   if (!plane) return fail(plane.error());
@@ -59,13 +60,17 @@ int run_plot(const PlotArgs& a, const CLI::App& sub) {
     if (input->rebuilt.marker_names.empty()) return fail(input_error(a.archive + ": the archive holds no marker"));
     rq.marker = sub.count("--marker") ? a.marker : input->rebuilt.marker_names.front();
   }
+  // The request's faults (a frame or marker the recording lacks) name the archive; a failed write names the output.
+  const auto named = [&](const Error& e) {
+    return e.kind == ErrorKind::output ? e : Error{e.kind, a.archive + ": " + e.message};
+  };
   if (ext == ".svg") {
     auto svg = render_plot_svg(*input, rq);
-    if (!svg) return fail(svg.error());
+    if (!svg) return fail(named(svg.error()));
     const auto* p = reinterpret_cast<const std::uint8_t*>(svg->data());
     if (Status st = write_file_atomic(a.output, std::span<const std::uint8_t>(p, svg->size())); !st) return fail(st.error());
   } else {
-    if (Status st = write_plot_png(*input, rq, a.output); !st) return fail(st.error());
+    if (Status st = write_plot_png(*input, rq, a.output); !st) return fail(named(st.error()));
   }
   std::cout << "plot " << kind;
   if (rq.kind == PlotKind::trajectory) std::cout << " of " << rq.marker << " " << "XYZ"[rq.axis];

@@ -125,10 +125,10 @@ std::string format_number(double v, int digits) {
 Result<std::string> render_report_html(const ReportInput& in, const ReportLimits& limits) {
   const Recording& rb = in.rebuilt;
   std::string why;
-  if (!recording_is_consistent(rb, &why)) return input_error("The rebuilt recording is not consistent: " + why);
+  if (!recording_is_consistent(rb, &why)) return input_error("the rebuilt recording is not consistent: " + why);
   const Recording* orig = in.original ? &*in.original : nullptr;
   if (orig) {
-    if (!recording_is_consistent(*orig, &why)) return input_error("The original recording is not consistent: " + why);
+    if (!recording_is_consistent(*orig, &why)) return input_error("the original recording is not consistent: " + why);
     MOCARC_TRY(report::check_comparable(rb, *orig));
   }
 

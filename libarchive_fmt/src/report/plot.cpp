@@ -434,35 +434,35 @@ void draw_error_vs_coefficients(cairo_t* cr, const PlotRequest& rq) {
 
 Status validate(const ReportInput& in, const PlotRequest& rq, std::size_t* marker) {
   if (rq.width < 100 || rq.height < 100 || rq.width > 20000 || rq.height > 20000)
-    return usage_error("The plot size " + std::to_string(rq.width) + "x" + std::to_string(rq.height) +
-                       " is outside 100..20000 pixels.");
+    return usage_error("the plot size " + std::to_string(rq.width) + "x" + std::to_string(rq.height) +
+                       " is outside 100..20000 pixels");
   // The study's curves need no recording: `mocarc study` can pass an empty ReportInput.
   if (rq.kind == PlotKind::error_vs_coefficients) {
-    if (rq.series.empty()) return usage_error("The error-vs-coefficients plot needs at least one series.");
+    if (rq.series.empty()) return usage_error("the error-vs-coefficients plot needs at least one series");
     return {};
   }
   std::string why;
-  if (!recording_is_consistent(in.rebuilt, &why)) return input_error("The rebuilt recording is not consistent: " + why);
+  if (!recording_is_consistent(in.rebuilt, &why)) return input_error("the rebuilt recording is not consistent: " + why);
   if (in.original) MOCARC_TRY(report::check_comparable(in.rebuilt, *in.original));
   switch (rq.kind) {
     case PlotKind::wireframe:
       if (rq.frame >= in.rebuilt.n_frames)
-        return usage_error("Frame index " + std::to_string(rq.frame) + " is out of range: the recording has " +
+        return usage_error("frame index " + std::to_string(rq.frame) + " is out of range: the recording has " +
                            std::to_string(in.rebuilt.n_frames) + " frames (indices 0.." +
-                           std::to_string(in.rebuilt.n_frames ? in.rebuilt.n_frames - 1 : 0) + ").");
+                           std::to_string(in.rebuilt.n_frames ? in.rebuilt.n_frames - 1 : 0) + ")");
       break;
     case PlotKind::trajectory: {
-      if (rq.axis < 0 || rq.axis > 2) return usage_error("The axis must be 0, 1 or 2 (X, Y or Z).");
+      if (rq.axis < 0 || rq.axis > 2) return usage_error("the axis must be 0, 1 or 2 (X, Y or Z)");
       const auto m = report::find_marker(in.rebuilt.marker_names, rq.marker);
-      if (!m) return usage_error("There is no marker \"" + rq.marker + "\" in the recording.");
+      if (!m) return usage_error("no marker named \"" + rq.marker + "\" in the recording (see mocarc inspect)");
       *marker = *m;
       break;
     }
     case PlotKind::frame_error:
-      if (!in.original) return usage_error("The per-frame error plot needs the original recording (--against).");
+      if (!in.original) return usage_error("the per-frame error plot needs the original recording (--against)");
       break;
     case PlotKind::error_vs_coefficients:
-      if (rq.series.empty()) return usage_error("The error-vs-coefficients plot needs at least one series.");
+      if (rq.series.empty()) return usage_error("the error-vs-coefficients plot needs at least one series");
       break;
   }
   return {};
@@ -500,8 +500,8 @@ Result<PlotKind> parse_plot_kind(std::string_view text) {
   if (t == "trajectory") return PlotKind::trajectory;
   if (t == "frame-error" || t == "frame_error") return PlotKind::frame_error;
   if (t == "error-vs-coefficients" || t == "error_vs_coefficients") return PlotKind::error_vs_coefficients;
-  return usage_error("Unknown plot kind \"" + std::string(text) +
-                     "\"; use wireframe, trajectory, frame-error or error-vs-coefficients.");
+  return usage_error("unknown plot kind \"" + std::string(text) +
+                     "\"; use wireframe, trajectory, frame-error or error-vs-coefficients");
 }
 
 Result<Plane> parse_plane(std::string_view text) {
@@ -512,7 +512,7 @@ Result<Plane> parse_plane(std::string_view text) {
   if (t == "yz") return Plane::yz;
   if (t == "xz") return Plane::xz;
   if (t == "all") return Plane::all;
-  return usage_error("Unknown plane \"" + std::string(text) + "\"; use xy, yz, xz or all.");
+  return usage_error("unknown plane \"" + std::string(text) + "\"; use xy, yz, xz or all");
 }
 
 Result<int> parse_axis(std::string_view text) {
@@ -520,7 +520,7 @@ Result<int> parse_axis(std::string_view text) {
   if (t == "x" || t == "0") return 0;
   if (t == "y" || t == "1") return 1;
   if (t == "z" || t == "2") return 2;
-  return usage_error("Unknown axis \"" + std::string(text) + "\"; use x, y or z.");
+  return usage_error("unknown axis \"" + std::string(text) + "\"; use x, y or z");
 }
 
 Result<std::string> render_plot_svg(const ReportInput& in, const PlotRequest& rq) {

@@ -16,18 +16,18 @@ namespace mocarc::report {
 
 Status check_comparable(const Recording& rebuilt, const Recording& original) {
   if (original.n_markers() != rebuilt.n_markers())
-    return input_error("The original has " + std::to_string(original.n_markers()) + " markers but the archive has " +
-                       std::to_string(rebuilt.n_markers()) + "; they cannot be compared.");
+    return input_error("the original has " + std::to_string(original.n_markers()) + " markers but the archive has " +
+                       std::to_string(rebuilt.n_markers()) + "; they cannot be compared");
   if (original.n_frames != rebuilt.n_frames)
-    return input_error("The original has " + std::to_string(original.n_frames) + " frames but the archive has " +
-                       std::to_string(rebuilt.n_frames) + "; they cannot be compared.");
+    return input_error("the original has " + std::to_string(original.n_frames) + " frames but the archive has " +
+                       std::to_string(rebuilt.n_frames) + "; they cannot be compared");
   for (std::size_t m = 0; m < rebuilt.n_markers(); ++m)
     if (normalized_marker_name(original.marker_names[m]) != normalized_marker_name(rebuilt.marker_names[m]))
-      return input_error("Marker " + std::to_string(m + 1) + " is \"" + original.marker_names[m] +
-                         "\" in the original but \"" + rebuilt.marker_names[m] + "\" in the archive.");
+      return input_error("marker " + std::to_string(m + 1) + " is \"" + original.marker_names[m] +
+                         "\" in the original but \"" + rebuilt.marker_names[m] + "\" in the archive");
   const double a = millimetres_per_unit(original.units), b = millimetres_per_unit(rebuilt.units);
   if (a != b)
-    return input_error("The original is in \"" + original.units + "\" but the archive in \"" + rebuilt.units + "\".");
+    return input_error("the original is in \"" + original.units + "\" but the archive in \"" + rebuilt.units + "\"");
   return {};
 }
 
