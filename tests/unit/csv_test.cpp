@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include "mocarc/csv.hpp"
 #include "mocarc/trc.hpp"
@@ -204,6 +206,31 @@ TEST(CsvShared, NexusMarkersFacts) {
 TEST(CsvShared, ShippedSampleMatchesFacts) {
   // samples/vicon_nexus_markers.csv is a verbatim copy of pyomeca/markers.csv (samples/NOTICE.md).
   expect_nexus_markers_facts(std::string(MOCARC_SOURCE_DIR) + "/samples/vicon_nexus_markers.csv");
+}
+
+// The text writers hand their output on in pieces of about a mebibyte (unpack streams them into the file), and
+// the pieces joined are the text: a take several mebibytes long as CSV and as TRC.
+TEST(Csv, LongTextComesInBoundedPiecesThatJoinToTheText) {
+  const Recording rec = test::synthetic_recording(6000, 41);
+  for (const bool csv : {true, false}) {
+    SCOPED_TRACE(csv ? "csv" : "trc");
+    std::vector<std::size_t> sizes;
+    std::string joined;
+    const auto write = [&](std::string_view piece) {
+      sizes.push_back(piece.size());
+      joined.append(piece);
+    };
+    if (csv) format_csv(rec, write); else format_trc(rec, write);
+    ASSERT_GE(sizes.size(), 3u) << joined.size() << " bytes in one piece";
+    for (std::size_t i = 0; i + 1 < sizes.size(); ++i) {
+      EXPECT_GE(sizes[i], std::size_t{1} << 20);
+      EXPECT_LT(sizes[i], (std::size_t{1} << 20) + 8192) << "piece " << i;  // a piece ends after the row that fills it
+    }
+    EXPECT_EQ(joined, csv ? format_csv(rec) : format_trc(rec));
+    auto back = csv ? parse_csv(joined, "long.csv") : parse_trc(joined, "long.trc");
+    ASSERT_TRUE(back.ok()) << back.error().message;
+    test::expect_same_recording(rec, *back);
+  }
 }
 
 TEST(CsvShared, EveryCsvAndTrcRoundTripsThroughPlainCsv) {

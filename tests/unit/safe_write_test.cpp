@@ -140,5 +140,26 @@ TEST(SafeWrite, FullDiskGivesExit4AndNoOutput) {
   ::umount(mnt.c_str());
 }
 
+// unpack writes a text output piece by piece: a disk that fills up in the middle of it gives exit 4 and leaves
+// neither the output nor its temporary file.
+TEST(SafeWrite, FullDiskDuringUnpackGivesExit4AndNoOutput) {
+  test::TempDir dir;
+  const std::string archive = dir.file("dance.mocarc");
+  ASSERT_EQ(test::run_mocarc("pack " + test::q(test::sample("cmu_85_02_dance.c3d")) + " -o " + test::q(archive)).exit_code, 0);
+  const fs::path mnt = dir.path() / "small";
+  fs::create_directories(mnt);
+  // Room for 256 KiB: the TRC of the sample's 810 frames is about 2 MB, two pieces and more.
+  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=262144") != 0)
+    GTEST_SKIP() << "cannot mount a small tmpfs here (needs root); full-disk test skipped";
+  const std::string out = (mnt / "dance.trc").string();
+  auto r = test::run_mocarc("unpack " + test::q(archive) + " -o " + test::q(out));
+  std::printf("[full-disk] unpack to a 256 KiB file system: exit %d: %s", r.exit_code, r.err.c_str());
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  EXPECT_NE(r.err.find("dance.trc"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_EQ(test::count_files(mnt), 0);
+  ::umount(mnt.c_str());
+}
+
 }  // namespace
 }  // namespace mocarc

@@ -1,6 +1,7 @@
 // trc.hpp: Motion Analysis / OpenSim TRC text files (FORMATS.md §2).
 #pragma once
 
+#include <functional>
 #include <string>
 #include <string_view>
 
@@ -16,5 +17,7 @@ Result<Recording> parse_trc(std::string_view text, const std::string& name, cons
 // TRC text that OpenSim's strict reader accepts: the 8 header keys, tabs, X1 Y1 Z1..., a blank line 6,
 // blank fields for gaps, and round-trip precision (%.17g) for coordinates.
 std::string format_trc(const Recording& rec);
+// The same text handed to `write` in pieces of about a mebibyte (as format_csv's).
+void format_trc(const Recording& rec, const std::function<void(std::string_view)>& write);
 
 }  // namespace mocarc

@@ -477,12 +477,12 @@ Result<Recording> parse_csv(std::string_view text, const std::string& name, cons
                      "plain CSV starting with '# rate_hz: ...' or 'frame,time,...')");
 }
 
-std::string format_csv(const Recording& rec) {
+void format_csv(const Recording& rec, const std::function<void(std::string_view)>& write) {
   using namespace textio;
   const std::size_t nm = rec.n_markers();
   const std::size_t nf = rec.n_frames;
   std::string out;
-  out.reserve(nf * (nm * 3 * 11 + 16) + nm * 32 + 512);
+  out.reserve(kPieceBytes + 4096);
   out += "# mocarc plain CSV (spec/CSV.md)\n# rate_hz: " + number_text(rec.rate_hz) + "\n# units: " + rec.units +
          "\n# first_frame: " + std::to_string(rec.first_frame) + "\n";
   // Other properties travel as comments so that e.g. TRC -> CSV -> TRC keeps the TRC header fields.
@@ -518,8 +518,16 @@ std::string format_csv(const Recording& rec) {
       }
     }
     out += '\n';
+    if (out.size() >= kPieceBytes) {
+      write(out);
+      out.clear();
+    }
   }
-  return out;
+  write(out);
+}
+
+std::string format_csv(const Recording& rec) {
+  return textio::joined([&](const auto& write) { format_csv(rec, write); });
 }
 
 }  // namespace mocarc

@@ -76,14 +76,12 @@ Result<Recording> read_recording(const std::string& path, const ReadOptions& opt
 
 Status write_recording(const Recording& rec, const std::string& path, bool sync) {
   switch (format_from_extension(path)) {
-    case FileFormat::trc: {
-      const std::string text = format_trc(rec);
-      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), sync);
-    }
-    case FileFormat::csv: {
-      const std::string text = format_csv(rec);
-      return write_file_atomic(path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), sync);
-    }
+    // The text formats go to the file a piece at a time: the whole text of a long take is several times the size
+    // of its coordinates (a 101020-frame, 41-marker CSV: 235 MB; written whole, unpack peaked at 502 MB).
+    case FileFormat::trc:
+      return write_file_atomic_from(path, [&](const PieceWriter& write) { format_trc(rec, write); }, sync);
+    case FileFormat::csv:
+      return write_file_atomic_from(path, [&](const PieceWriter& write) { format_csv(rec, write); }, sync);
     case FileFormat::c3d: {
       auto bytes = format_c3d(rec);
       if (!bytes) return bytes.error();

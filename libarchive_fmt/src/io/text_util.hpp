@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -208,6 +209,15 @@ inline std::string quote_field(std::string_view s) {
   if (s.size() > 40) q += "...";
   q += "'";
   return q;
+}
+
+// The text formatters hand their output on in pieces of about this size (format_csv, format_trc).
+inline constexpr std::size_t kPieceBytes = std::size_t{1} << 20;
+// A piece writer that appends to one string (the formatters' whole-text forms).
+inline std::string joined(const std::function<void(const std::function<void(std::string_view)>&)>& produce) {
+  std::string all;
+  produce([&](std::string_view piece) { all.append(piece); });
+  return all;
 }
 
 }  // namespace mocarc::textio

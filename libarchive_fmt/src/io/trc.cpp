@@ -327,7 +327,7 @@ Result<Recording> parse_trc(std::string_view text, const std::string& name, cons
   return rec;
 }
 
-std::string format_trc(const Recording& rec) {
+void format_trc(const Recording& rec, const std::function<void(std::string_view)>& write) {
   using namespace textio;
   const std::size_t nm = rec.n_markers();
   const std::size_t nf = rec.n_frames;
@@ -346,7 +346,7 @@ std::string format_trc(const Recording& rec) {
     if (parse_number(*v, first_time) != NumberKind::value) first_time = 0.0;
 
   std::string out;
-  out.reserve(nf * (nm * 3 * 11 + 16) + nm * 24 + 512);
+  out.reserve(kPieceBytes + 4096);
   out += "PathFileType\t4\t(X/Y/Z)\t" + file_name + "\n";
   // §2.2: exactly these 8 keys; counts from the data; CameraRate/OrigDataRate default to DataRate,
   // OrigNumFrames to the row count. OrigDataStartFrame defaults to first_frame (OpenSim writes 0; first_frame
@@ -384,8 +384,16 @@ std::string format_trc(const Recording& rec) {
       }
     }
     out += '\n';
+    if (out.size() >= kPieceBytes) {
+      write(out);
+      out.clear();
+    }
   }
-  return out;
+  write(out);
+}
+
+std::string format_trc(const Recording& rec) {
+  return textio::joined([&](const auto& write) { format_trc(rec, write); });
 }
 
 }  // namespace mocarc
