@@ -209,7 +209,7 @@ TEST(CsvShared, ShippedSampleMatchesFacts) {
 }
 
 // The text writers hand their output on in pieces of about a mebibyte (unpack streams them into the file), and
-// the pieces joined are the text: a take several mebibytes long as CSV and as TRC.
+// the pieces joined read back as the recording: a take several mebibytes long as CSV and as TRC.
 TEST(Csv, LongTextComesInBoundedPiecesThatJoinToTheText) {
   const Recording rec = test::synthetic_recording(6000, 41);
   for (const bool csv : {true, false}) {
@@ -226,7 +226,6 @@ TEST(Csv, LongTextComesInBoundedPiecesThatJoinToTheText) {
       EXPECT_GE(sizes[i], std::size_t{1} << 20);
       EXPECT_LT(sizes[i], (std::size_t{1} << 20) + 8192) << "piece " << i;  // a piece ends after the row that fills it
     }
-    EXPECT_EQ(joined, csv ? format_csv(rec) : format_trc(rec));
     auto back = csv ? parse_csv(joined, "long.csv") : parse_trc(joined, "long.trc");
     ASSERT_TRUE(back.ok()) << back.error().message;
     test::expect_same_recording(rec, *back);

@@ -106,10 +106,10 @@ double correction_bits_exact(double z) {
 // 5e-5 bits per frame of correction_bits_exact everywhere (a Python check on a 0.07 % grid of r; the earlier
 // table in z was within 0.005). Below r = 2^-6 (z > 5.6) erfc(z) < 1e-9 and the value is constant; above 2^32
 // it is computed. (The table went to 2^11 until 2026-12-22: at 0.1 mm the early cutoffs' r passes it often, and
-// erfc and log2 were 1.1 % of the bench's profile; encode at 0.1 mm 80.0 -> 82.6 MB/s, the same bytes.) Against the table in z, timed in one process with a
-// switch between the two (nine dance files, best of eight): encode 78.9 -> 82.3, 80.8 -> 86.2, 82.3 -> 86.3,
-// 77.7 -> 82.8 MB/s at 0.5 mm, 128.3 -> 134.2, 130.2 -> 135.2, 129.9 -> 133.3 at 1.0 mm, 53.7 -> 54.4 at 0.1 mm;
-// codec bytes 1239318 / 575209 / 394503 -> 1239318 / 575218 / 394503.
+// erfc and log2 were 1.1 % of the bench's profile; encode at 0.1 mm 80.0 -> 82.6 MB/s, the same bytes.)
+// Against the table in z, timed in one process with a switch between the two (nine dance files, best of eight):
+// encode 78.9 -> 82.3, 80.8 -> 86.2, 82.3 -> 86.3, 77.7 -> 82.8 MB/s at 0.5 mm, 128.3 -> 134.2, 130.2 -> 135.2,
+// 129.9 -> 133.3 at 1.0 mm, 53.7 -> 54.4 at 0.1 mm; codec bytes 1239318 / 575209 / 394503 -> 1239318 / 575218 / 394503.
 constexpr int kROctaveLo = -6, kROctaveHi = 32;
 constexpr std::size_t kRSteps = 64;   // per octave: the top 6 bits of the mantissa
 constexpr unsigned kRFracBits = 46;   // the mantissa's bits below them

@@ -480,9 +480,7 @@ Result<Recording> parse_csv(std::string_view text, const std::string& name, cons
 void format_csv(const Recording& rec, const std::function<void(std::string_view)>& write) {
   using namespace textio;
   const std::size_t nm = rec.n_markers();
-  const std::size_t nf = rec.n_frames;
   std::string out;
-  out.reserve(kPieceBytes + 4096);
   out += "# mocarc plain CSV (spec/CSV.md)\n# rate_hz: " + number_text(rec.rate_hz) + "\n# units: " + rec.units +
          "\n# first_frame: " + std::to_string(rec.first_frame) + "\n";
   // Other properties travel as comments so that e.g. TRC -> CSV -> TRC keeps the TRC header fields.
@@ -503,27 +501,7 @@ void format_csv(const Recording& rec, const std::function<void(std::string_view)
     }
   }
   out += '\n';
-  for (std::size_t fr = 0; fr < nf; ++fr) {
-    append_integer(out, rec.first_frame + static_cast<std::int64_t>(fr));
-    out += ',';
-    append_number(out, static_cast<double>(fr) / rec.rate_hz);
-    for (std::size_t m = 0; m < nm; ++m) {
-      if (!rec.is_valid(fr, m)) {
-        out += ",,,";
-        continue;
-      }
-      for (int a = 0; a < 3; ++a) {
-        out += ',';
-        append_number(out, rec.at(fr, m, a));
-      }
-    }
-    out += '\n';
-    if (out.size() >= kPieceBytes) {
-      write(out);
-      out.clear();
-    }
-  }
-  write(out);
+  write_frame_rows(std::move(out), rec, ',', 0.0, write);
 }
 
 std::string format_csv(const Recording& rec) {

@@ -12,6 +12,8 @@
 #include <system_error>
 #include <vector>
 
+#include "mocarc/recording.hpp"
+
 namespace mocarc::textio {
 
 // One line of the input without its end-of-line bytes (\n, \r\n), with its 1-based number.
@@ -211,9 +213,37 @@ inline std::string quote_field(std::string_view s) {
   return q;
 }
 
-// The text formatters hand their output on in pieces of about this size (format_csv, format_trc).
+// The text writers' data rows, one per frame: the frame number, the time (first_time + f / rate), then x, y, z
+// of every marker (three empty fields for a gap), fields separated by `sep`. They follow `head` (the header
+// lines) and go to `write` in pieces of about a mebibyte, so that a long take's text is never held whole.
 inline constexpr std::size_t kPieceBytes = std::size_t{1} << 20;
-// A piece writer that appends to one string (the formatters' whole-text forms).
+inline void write_frame_rows(std::string head, const Recording& rec, char sep, double first_time,
+                             const std::function<void(std::string_view)>& write) {
+  std::string out = std::move(head);
+  out.reserve(kPieceBytes + 4096);
+  for (std::size_t fr = 0; fr < rec.n_frames; ++fr) {
+    append_integer(out, rec.first_frame + static_cast<std::int64_t>(fr));
+    out += sep;
+    append_number(out, first_time + static_cast<double>(fr) / rec.rate_hz);
+    for (std::size_t m = 0; m < rec.n_markers(); ++m) {
+      if (!rec.is_valid(fr, m)) {
+        out.append(3, sep);
+        continue;
+      }
+      for (int a = 0; a < 3; ++a) {
+        out += sep;
+        append_number(out, rec.at(fr, m, a));
+      }
+    }
+    out += '\n';
+    if (out.size() >= kPieceBytes) {
+      write(out);
+      out.clear();
+    }
+  }
+  write(out);
+}
+// The pieces a writer hands on, joined (the writers' whole-text forms).
 inline std::string joined(const std::function<void(const std::function<void(std::string_view)>&)>& produce) {
   std::string all;
   produce([&](std::string_view piece) { all.append(piece); });

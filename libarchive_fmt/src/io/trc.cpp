@@ -346,7 +346,6 @@ void format_trc(const Recording& rec, const std::function<void(std::string_view)
     if (parse_number(*v, first_time) != NumberKind::value) first_time = 0.0;
 
   std::string out;
-  out.reserve(kPieceBytes + 4096);
   out += "PathFileType\t4\t(X/Y/Z)\t" + file_name + "\n";
   // §2.2: exactly these 8 keys; counts from the data; CameraRate/OrigDataRate default to DataRate,
   // OrigNumFrames to the row count. OrigDataStartFrame defaults to first_frame (OpenSim writes 0; first_frame
@@ -369,27 +368,7 @@ void format_trc(const Recording& rec, const std::function<void(std::string_view)
     out += "\tX" + k + "\tY" + k + "\tZ" + k;
   }
   out += "\n\n";
-  for (std::size_t fr = 0; fr < nf; ++fr) {
-    append_integer(out, rec.first_frame + static_cast<std::int64_t>(fr));
-    out += '\t';
-    append_number(out, first_time + static_cast<double>(fr) / rec.rate_hz);
-    for (std::size_t m = 0; m < nm; ++m) {
-      if (!rec.is_valid(fr, m)) {
-        out += "\t\t\t";  // a gap is three empty fields (§2.1)
-        continue;
-      }
-      for (int a = 0; a < 3; ++a) {
-        out += '\t';
-        append_number(out, rec.at(fr, m, a));
-      }
-    }
-    out += '\n';
-    if (out.size() >= kPieceBytes) {
-      write(out);
-      out.clear();
-    }
-  }
-  write(out);
+  write_frame_rows(std::move(out), rec, '\t', first_time, write);  // a gap is three empty fields (§2.1)
 }
 
 std::string format_trc(const Recording& rec) {
