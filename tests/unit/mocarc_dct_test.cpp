@@ -437,14 +437,28 @@ TEST(MocarcDct, BadSecondReferencesAreErrors) {
   expect_damaged(bad, "a second reference without a first");
 }
 
-// The encoder's AVX2 loops and their scalar forms (the quantization, the cutoff search's sums: mocarc_dct.cpp)
-// make the same segments on the bundled dance recording at the three bounds of the benchmark.
+// The encoder's AVX2 loops and their scalar forms (the quantization, the cutoff search's sums, the search for
+// corrections: mocarc_dct.cpp) make the same segments on the bundled dance recording at the three bounds of the
+// benchmark, with and without gaps (where a sample is missing, NaN or a value far off: neither may count).
 TEST(MocarcDct, VectorLoopsMakeTheScalarBytes) {
   if (!detail::dct::vector_loops_available()) GTEST_SKIP() << "this CPU has no AVX2: only the scalar loops run";
-  const ChannelSet cs = dance_channels(3000);
-  for (const double bound : {0.1, 0.5, 1.0}) {
+  const ChannelSet whole = dance_channels(3000);
+  ChannelSet gappy = whole;
+  for (std::size_t i = 0; i < gappy.x.size(); ++i)
+    if ((i / 7) % 11 == 3 || i % 13 == 5) {
+      gappy.valid[i] = 0;
+      gappy.x[i] = i % 2 ? std::numeric_limits<double>::quiet_NaN() : gappy.x[i] + 1000.0;
+    }
+  struct Case {
+    const ChannelSet& cs;
+    double bound;
+    const char* what;
+  };
+  for (const Case& t : {Case{whole, 0.1, ""}, Case{whole, 0.5, ""}, Case{whole, 1.0, ""}, Case{gappy, 0.1, ", with gaps"},
+                        Case{gappy, 0.5, ", with gaps"}, Case{gappy, 1.0, ", with gaps"}}) {
+    const ChannelSet& cs = t.cs;
     EncodeOptions o;
-    o.target.value = bound;
+    o.target.value = t.bound;
     auto vector = dct_scheme().encode(cs, o);
     detail::dct::set_vector_loops(false);
     auto scalar = dct_scheme().encode(cs, o);
@@ -453,7 +467,7 @@ TEST(MocarcDct, VectorLoopsMakeTheScalarBytes) {
     ASSERT_EQ(vector->segments.size(), scalar->segments.size());
     std::size_t differ = 0;
     for (std::size_t i = 0; i < vector->segments.size(); ++i) differ += vector->segments[i] != scalar->segments[i];
-    EXPECT_EQ(differ, 0u) << "segments that differ at " << bound << " mm";
+    EXPECT_EQ(differ, 0u) << "segments that differ at " << t.bound << " mm" << t.what;
   }
 }
 

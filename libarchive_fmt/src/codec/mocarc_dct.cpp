@@ -752,6 +752,63 @@ struct SegmentStats {
   double weighted_sum = 0;    // sum of decoded_sum_weight(3 f + axis) * decoded (spec/FORMAT.md §8.2)
 };
 
+using Correction = std::pair<std::uint32_t, std::int64_t>;
+
+// The corrections of spec §8 for the samples [i, n) of a segment, appended at out[m...] in increasing frames:
+// (t, round(r / (2 bound))) for every valid t whose r = x[t] - rc[t] has |r| > bound and rounds to a value other
+// than 0. Returns the new m. out has room for n entries.
+std::size_t find_corrections_from(const double* x, const double* rc, const std::uint8_t* valid, std::size_t i,
+                                  std::size_t n, double bound, Correction* out, std::size_t m) {
+  const double corr_step = 2.0 * bound;
+  for (; i < n; ++i) {
+    if (!valid[i]) continue;
+    const double r = x[i] - rc[i];
+    if (std::fabs(r) <= bound) continue;
+    const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
+    if (v != 0) out[m++] = {static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v)};
+  }
+  return m;
+}
+// The same four samples at a time for AVX2, with the same divisions and the same rounding (to nearest, ties to
+// even, as nearbyint in the default mode): at 0.1 mm 42 % of the samples are corrected, and the branch on each
+// sample's |r| was mispredicted as often (bench/README.md, seventeenth session). A group of four with no sample
+// over the bound is skipped; in the others each lane is written and counted only if it is a correction.
+[[gnu::target("avx2")]] std::size_t find_corrections_avx2(const double* x, const double* rc, const std::uint8_t* valid,
+                                                          std::size_t n, double bound, Correction* out) {
+  const __m256d b = _mm256_set1_pd(bound), cs = _mm256_set1_pd(2.0 * bound), lo = _mm256_set1_pd(-4.0e18),
+                hi = _mm256_set1_pd(4.0e18), abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
+  const __m256i zero = _mm256_setzero_si256();
+  std::size_t m = 0, i = 0;
+  for (; i + 4 <= n; i += 4) {
+    std::uint32_t vb;
+    std::memcpy(&vb, valid + i, 4);
+    const __m256d is_valid =
+        _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(static_cast<int>(vb))), zero));
+    const __m256d r = _mm256_and_pd(_mm256_sub_pd(_mm256_loadu_pd(x + i), _mm256_loadu_pd(rc + i)), is_valid);
+    const int over = _mm256_movemask_pd(_mm256_cmp_pd(_mm256_and_pd(r, abs_mask), b, _CMP_GT_OQ));
+    if (over == 0) continue;
+    const __m256d v = _mm256_round_pd(_mm256_min_pd(_mm256_max_pd(_mm256_div_pd(r, cs), lo), hi),
+                                      _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    alignas(32) double vv[4];
+    _mm256_store_pd(vv, v);
+    for (unsigned l = 0; l < 4; ++l) {
+      const auto vi = static_cast<std::int64_t>(vv[l]);
+      out[m] = {static_cast<std::uint32_t>(i + l), vi};
+      m += static_cast<std::size_t>(((over >> l) & 1) & (vi != 0));
+    }
+  }
+  return find_corrections_from(x, rc, valid, i, n, bound, out, m);
+}
+// The corrections of a segment of n frames into `corrections` (spec §8).
+void find_corrections(std::span<const double> x, std::span<const double> rc, std::span<const std::uint8_t> valid,
+                      std::size_t n, double bound, std::vector<Correction>& corrections) {
+  thread_local std::vector<Correction> found;
+  if (found.size() < n) found.resize(n);
+  const std::size_t m = have_avx2() ? find_corrections_avx2(x.data(), rc.data(), valid.data(), n, bound, found.data())
+                                    : find_corrections_from(x.data(), rc.data(), valid.data(), 0, n, bound, found.data(), 0);
+  corrections.assign(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(m));
+}
+
 // Encodes one drafted segment into bytes whose decode is within the segment's bound of x (the channel's n samples
 // of the block, as recorded: only the valid ones are read) on valid samples.
 // ref: the reference's coded coefficients if d.reference is set. Returns the number of non-zero coefficients
@@ -830,14 +887,7 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std
       qq = d.qd;
     }
     reconstruct(sy, qq, base_bound, n, rc);  // the decoder's routine, corrections still empty
-    const double corr_step = 2.0 * d.bound;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!valid[i]) continue;
-      const double r = x[i] - rc[i];
-      if (std::fabs(r) <= d.bound) continue;
-      const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
-      if (v != 0) sy.corrections.emplace_back(static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v));
-    }
+    find_corrections(x, rc, valid, n, d.bound, sy.corrections);
     write_segment(sy, n, bytes, sy.reference != kNoReference ? ref_models : nullptr, final_models);
   };
   thread_local std::vector<double> rec;
