@@ -708,6 +708,32 @@ TEST(MocarcDct, TransformLengthIsTheSmallestTwoThreeFiveNumber) {
   EXPECT_FALSE(is_transform_length((std::size_t{1} << 62) * 3 / 2 + 7));
 }
 
+// spec §5.3: direct values of 0 to 64 bits, most significant bit first, packed from each byte's most significant
+// bit, the last byte padded with zeros, read back as written and exactly to the end.
+TEST(MocarcDct, DirectBitsReadBackAsWritten) {
+  using namespace detail::dct;
+  std::mt19937_64 rng(17);
+  for (int round = 0; round < 200; ++round) {
+    std::vector<std::uint8_t> bytes;
+    RawBitWriter w(bytes);
+    std::vector<std::pair<std::uint64_t, unsigned>> put;
+    std::size_t bits = 0;
+    const int count = static_cast<int>(rng() % 300);
+    for (int i = 0; i < count; ++i) {
+      const unsigned n = rng() % 8 == 0 ? static_cast<unsigned>(rng() % 65) : static_cast<unsigned>(rng() % 7);
+      const std::uint64_t v = rng();
+      w.put(v, n);
+      put.emplace_back(n == 64 ? v : v & ((std::uint64_t{1} << n) - 1), n);  // the value's low n bits
+      bits += n;
+    }
+    w.finish();
+    ASSERT_EQ(bytes.size(), (bits + 7) / 8);
+    RawBitReader r(bytes.data(), bytes.size());
+    for (const auto& [v, n] : put) ASSERT_EQ(r.get(n), v) << n << " bits";
+    EXPECT_TRUE(r.consumed_exactly());
+  }
+}
+
 // spec §6.2 (version 8): an escape whose bit length would exceed 62 (|q| >= 2^62) is damaged.
 TEST(MocarcDct, TreeEscapeBeyondTheLimitIsDamaged) {
   using namespace detail::dct;

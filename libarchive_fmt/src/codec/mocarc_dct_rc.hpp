@@ -61,7 +61,7 @@ class RawBitWriter {
  public:
   explicit RawBitWriter(std::vector<std::uint8_t>& bytes) : bytes_(bytes) {}
   [[gnu::always_inline]] void put(std::uint64_t value, unsigned n_bits) {
-    if (n_bits > 56) [[unlikely]] {
+    if (n_bits > 32) [[unlikely]] {
       put_short(value >> 32, n_bits - 32);
       n_bits = 32;
     }
@@ -69,6 +69,7 @@ class RawBitWriter {
   }
   // The bytes, the last one padded.
   const std::vector<std::uint8_t>& finish() {
+    for (; n_ >= 8; n_ -= 8) bytes_.push_back(static_cast<std::uint8_t>(acc_ >> (n_ - 8)));
     if (n_ > 0) bytes_.push_back(static_cast<std::uint8_t>(acc_ << (8 - n_)));
     acc_ = 0;
     n_ = 0;
@@ -76,18 +77,22 @@ class RawBitWriter {
   }
 
  private:
-  [[gnu::always_inline]] void put_short(std::uint64_t value, unsigned n_bits) {  // n_bits <= 56
-    if (n_bits == 0) return;
-    acc_ = (acc_ << n_bits) | (value & (~std::uint64_t{0} >> (64 - n_bits)));
+  // The bits go out 32 at a time, not a byte at a time (a branch per byte less; bench/README.md, seventeenth
+  // session); n_ < 32 between calls, so n_ + n_bits < 64.
+  [[gnu::always_inline]] void put_short(std::uint64_t value, unsigned n_bits) {  // n_bits <= 32
+    acc_ = (acc_ << n_bits) | (value & ((std::uint64_t{1} << n_bits) - 1));
     n_ += n_bits;
-    while (n_ >= 8) {
-      n_ -= 8;
-      bytes_.push_back(static_cast<std::uint8_t>(acc_ >> n_));
+    if (n_ >= 32) {
+      n_ -= 32;
+      const auto w = static_cast<std::uint32_t>(acc_ >> n_);
+      const std::uint8_t b[4] = {static_cast<std::uint8_t>(w >> 24), static_cast<std::uint8_t>(w >> 16),
+                                 static_cast<std::uint8_t>(w >> 8), static_cast<std::uint8_t>(w)};
+      bytes_.insert(bytes_.end(), b, b + 4);
+      acc_ &= (std::uint64_t{1} << n_) - 1;
     }
-    acc_ &= (std::uint64_t{1} << n_) - 1;
   }
   std::vector<std::uint8_t>& bytes_;
-  std::uint64_t acc_ = 0;  // the n_ < 8 bits not yet in a byte
+  std::uint64_t acc_ = 0;  // the n_ < 32 bits not yet in a byte
   unsigned n_ = 0;
 };
 
