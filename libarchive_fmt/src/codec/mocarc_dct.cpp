@@ -485,25 +485,22 @@ void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size
       for (std::size_t k = 0; k < P; ++k) b += static_cast<std::int64_t>(coefficient_bits_fixed(magnitude(dj.q[k] - dr.qd[k]), fixed));
       pre.emplace_back(b, r);
     }
-    {
-      thread_local std::vector<std::pair<std::int64_t, std::size_t>> sorted;
-      sorted = pre;
-      std::sort(sorted.begin(), sorted.end());
-      drafts[j].likely.clear();
-      for (std::size_t i = 0; i < std::min(sorted.size(), kSecondLikely); ++i) drafts[j].likely.push_back(sorted[i].second);
-    }
-    if (pre.size() > kPreselected) {
-      std::nth_element(pre.begin(), pre.begin() + kPreselected, pre.end());
-      pre.resize(kPreselected);
-      std::sort(pre.begin(), pre.end(), [](const auto& a, const auto& z) { return a.second < z.second; });
-    }
+    // The full sums below go in the pre-selection's order, its best first: the kept values are then close to the
+    // best early, and the other candidates' sums stop sooner. The same candidates as in any order (the bound
+    // below admits exactly the entries that rank before the worst kept one).
+    std::sort(pre.begin(), pre.end());
+    drafts[j].likely.clear();
+    for (std::size_t i = 0; i < std::min(pre.size(), kSecondLikely); ++i) drafts[j].likely.push_back(pre[i].second);
+    if (pre.size() > kPreselected) pre.resize(kPreselected);
     for (const auto& candidate : pre) {
       const std::size_t r = candidate.second;
       const SegmentDraft& dr = drafts[r];
       const std::size_t K = dr.qd.size();
       const std::int64_t own = static_cast<std::int64_t>(bits_j[K]);
-      // the sum must stay below own + (the worst kept value, < 0, once kCandidates are kept; else 0)
-      const std::int64_t limit = own + (rank.size() == kCandidates ? rank.back().first : 0);
+      // the sum must stay below own + (the worst kept value, < 0, once kCandidates are kept; else 0), or reach it
+      // only if r is below the worst kept one's channel (entries rank by value, then channel)
+      const std::int64_t limit =
+          own + (rank.size() == kCandidates ? rank.back().first + (r < rank.back().second ? 1 : 0) : 0);
       std::int64_t bits = 0;
       std::size_t k = 0;
       for (std::size_t k8 = K & ~std::size_t{7}; k < k8 && bits < limit; k += 8)
