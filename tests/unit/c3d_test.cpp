@@ -10,6 +10,7 @@
 #include "io/c3d_detail.hpp"
 #include "mocarc/c3d.hpp"
 #include "mocarc/files.hpp"
+#include "mocarc/recording_io.hpp"
 #include "test_support.hpp"
 
 namespace mocarc {
@@ -359,6 +360,69 @@ TEST(C3d, FreshLongFile) {
   EXPECT_EQ(back->first_frame, 70);
   EXPECT_EQ(prop(*back, "c3d.frame_count_source"), "TRIAL:ACTUAL_START_FIELD/ACTUAL_END_FIELD");
   EXPECT_EQ(back->valid, r.valid);
+}
+
+// A C3D larger than a mebibyte goes to its writer in pieces of at most a mebibyte, every one but the last more
+// than a mebibyte less one frame: a fresh file (70000 frames) that reads back, and the rebuild of a real take
+// whose pieces join to the original's bytes.
+TEST(C3d, LongFileComesInBoundedPieces) {
+  constexpr std::size_t kMiB = std::size_t{1} << 20;
+  auto pieces_of = [](const Recording& r, std::vector<std::size_t>& sizes) {
+    std::vector<std::uint8_t> joined;
+    const Status st = format_c3d(r, [&](std::string_view p) {
+      sizes.push_back(p.size());
+      joined.insert(joined.end(), p.begin(), p.end());
+    });
+    EXPECT_TRUE(st.ok()) << (st.ok() ? "" : st.error().message);
+    return joined;
+  };
+  auto check_sizes = [&](const std::vector<std::size_t>& sizes, std::size_t frame_bytes) {
+    ASSERT_GE(sizes.size(), 3u);
+    for (std::size_t i = 0; i < sizes.size(); ++i) {
+      EXPECT_LE(sizes[i], kMiB) << "piece " << i;
+      if (i + 1 < sizes.size()) {
+        EXPECT_GT(sizes[i], kMiB - frame_bytes) << "piece " << i;
+      }
+    }
+  };
+  const Recording fresh = synthetic(70000, 3);
+  std::vector<std::size_t> sizes;
+  const std::vector<std::uint8_t> bytes = pieces_of(fresh, sizes);
+  check_sizes(sizes, 3 * 16);
+  auto back = parse_c3d(bytes, "long.c3d");
+  ASSERT_TRUE(back.ok()) << back.error().message;
+  EXPECT_EQ(back->valid, fresh.valid);
+  for (std::size_t i = 0; i < fresh.xyz.size(); ++i)
+    if (fresh.valid[i / 3]) {
+      ASSERT_EQ(back->xyz[i], static_cast<double>(static_cast<float>(fresh.xyz[i]))) << i;
+    }
+
+  if (test::shared_data_dir().empty()) return;  // the rebuild of a real take needs ../shared/data
+  const std::string path = data_file("choreonet/14.c3d");
+  const auto original = load(path);
+  auto take = parse_c3d(original, path);
+  ASSERT_TRUE(take.ok()) << take.error().message;
+  sizes.clear();
+  EXPECT_TRUE(pieces_of(*take, sizes) == original);
+  check_sizes(sizes, take->n_markers() * 16);
+}
+
+// A recording that cannot be a C3D file is an error before any byte is handed on, and write_recording leaves
+// nothing in the folder, neither the file nor a temporary one.
+TEST(C3d, UnwritableRecordingWritesNothing) {
+  Recording r = synthetic(10, 1);
+  r.marker_names.clear();
+  r.resize(10, 0);
+  std::size_t pieces = 0;
+  const Status st = format_c3d(r, [&](std::string_view) { ++pieces; });
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.error().message.find("at least one marker"), std::string::npos) << st.error().message;
+  EXPECT_EQ(pieces, 0u);
+  test::TempDir dir;
+  const std::string out = (dir.path() / "none.c3d").string();
+  const Status w = write_recording(r, out, false);
+  ASSERT_FALSE(w.ok());
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()), std::filesystem::directory_iterator()), 0);
 }
 
 // Random truncations and byte flips of real files: never a crash; ok, or an input error naming the file.

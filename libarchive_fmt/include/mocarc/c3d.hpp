@@ -2,8 +2,10 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "mocarc/error.hpp"
@@ -21,6 +23,9 @@ Result<Recording> parse_c3d(std::span<const std::uint8_t> bytes, const std::stri
 // A C3D file: the original's header and parameters when rec came from a C3D (its attachments), else a new
 // Intel float file. Point data from rec.xyz, gaps as residual -1.
 Result<std::vector<std::uint8_t>> format_c3d(const Recording& rec);
+// The same bytes handed to `write` in pieces of about a mebibyte (as format_csv's text). A recording that cannot be
+// written as C3D is an error before any piece.
+Status format_c3d(const Recording& rec, const std::function<void(std::string_view)>& write);
 
 // The extra error format_c3d adds to rec's coordinates, in rec.units: |POINT:SCALE|/2 when it rebuilds an
 // integer-storage C3D (coordinates are re-quantised to int16 x scale), 0 otherwise (float storage or a fresh

@@ -49,10 +49,11 @@ Status commit_temporary(const std::string& tmp_path, const std::string& final_pa
 // Writes bytes to final_path through a temporary file and commit_temporary().
 Status write_file_atomic(const std::string& final_path, std::span<const std::uint8_t> bytes, bool sync = true);
 
-// The same for bytes that `produce` hands, in order, to the writer it is given, piece by piece: a long text need
-// not be held whole in memory (unpack's TRC and CSV).
+// The same for bytes that `produce` hands, in order, to the writer it is given, piece by piece: a long output
+// need not be held whole in memory (unpack's TRC, CSV and C3D). If `produce` returns an error, nothing is left
+// behind and that error is returned.
 using PieceWriter = std::function<void(std::string_view)>;
-Status write_file_atomic_from(const std::string& final_path, const std::function<void(const PieceWriter&)>& produce,
+Status write_file_atomic_from(const std::string& final_path, const std::function<Status(const PieceWriter&)>& produce,
                               bool sync = true);
 
 }  // namespace mocarc

@@ -111,17 +111,27 @@ Status commit_temporary(const std::string& tmp_path, const std::string& final_pa
 Status write_file_atomic(const std::string& final_path, std::span<const std::uint8_t> bytes, bool sync) {
   return write_file_atomic_from(
       final_path,
-      [&](const PieceWriter& write) { write({reinterpret_cast<const char*>(bytes.data()), bytes.size()}); }, sync);
+      [&](const PieceWriter& write) {
+        write({reinterpret_cast<const char*>(bytes.data()), bytes.size()});
+        return Status{};
+      },
+      sync);
 }
 
-Status write_file_atomic_from(const std::string& final_path, const std::function<void(const PieceWriter&)>& produce,
+Status write_file_atomic_from(const std::string& final_path, const std::function<Status(const PieceWriter&)>& produce,
                               bool sync) {
   const std::string tmp = temporary_path_for(final_path);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return output_error(final_path + ": cannot create a file in its folder: " + std::strerror(errno));
     // After a failed write the stream stays bad and the later pieces are dropped; the check below reports it.
-    produce([&](std::string_view piece) { out.write(piece.data(), static_cast<std::streamsize>(piece.size())); });
+    const Status made =
+        produce([&](std::string_view piece) { out.write(piece.data(), static_cast<std::streamsize>(piece.size())); });
+    if (!made) {
+      out.close();
+      std::remove(tmp.c_str());
+      return made;
+    }
     out.flush();
     if (!out) {
       out.close();

@@ -22,8 +22,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <optional>
+#include <string_view>
 
 #include "io/c3d_detail.hpp"
 #include "mocarc/c3d.hpp"
@@ -33,6 +35,45 @@ namespace mocarc {
 using namespace c3d_detail;
 
 namespace {
+
+// The file's bytes handed on in pieces of about kPieceBytes (a long take's C3D need not be held whole: a
+// 101020-frame, 41-marker file is 66 MB). Space for the point data is taken frame by frame, zero-filled.
+class ByteSink {
+ public:
+  static constexpr std::size_t kPieceBytes = std::size_t{1} << 20;
+  explicit ByteSink(const std::function<void(std::string_view)>& write) : write_(write) { buf_.reserve(kPieceBytes); }
+  void append(const std::uint8_t* p, std::size_t n) {
+    if (buf_.size() + n > kPieceBytes) flush();
+    if (n >= kPieceBytes) {
+      write_({reinterpret_cast<const char*>(p), n});
+      return;
+    }
+    buf_.insert(buf_.end(), p, p + n);
+  }
+  void append(const std::vector<std::uint8_t>& v) { append(v.data(), v.size()); }
+  void zeros(std::size_t n) {
+    for (; n > 0;) {
+      const std::size_t k = std::min(n, kPieceBytes);
+      take(k);
+      n -= k;
+    }
+  }
+  // n zero bytes at the end of the pending piece, for the caller to fill.
+  std::uint8_t* take(std::size_t n) {
+    if (buf_.size() + n > kPieceBytes) flush();
+    const std::size_t at = buf_.size();
+    buf_.resize(at + n);
+    return buf_.data() + at;
+  }
+  void flush() {
+    if (!buf_.empty()) write_({reinterpret_cast<const char*>(buf_.data()), buf_.size()});
+    buf_.clear();
+  }
+
+ private:
+  const std::function<void(std::string_view)>& write_;
+  std::vector<std::uint8_t> buf_;
+};
 
 // What the rebuild needs, derived from the attachments exactly as parse_c3d derived it from the file.
 struct Original {
@@ -89,19 +130,14 @@ std::optional<Original> original_layout(const Recording& rec) {
   return o;
 }
 
-std::vector<std::uint8_t> rebuild(const Recording& rec, const Original& o) {
+void rebuild(const Recording& rec, const Original& o, ByteSink& out) {
   const std::size_t points = rec.n_markers(), frames = rec.n_frames;
   const std::size_t wb = o.is_float ? 4 : 2, pb = 4 * wb, xyzb = 3 * wb;
   const std::size_t frame_bytes = points * pb + o.analog_bytes_per_frame;
-  std::vector<std::uint8_t> out;
-  out.reserve(o.zeros + 512 + (o.pre ? o.pre->bytes.size() : 0) + o.params->bytes.size() + frames * frame_bytes +
-              (o.trailing ? o.trailing->bytes.size() : 0));
-  out.resize(o.zeros, 0);
-  out.insert(out.end(), o.header->bytes.begin(), o.header->bytes.end());
-  if (o.pre) out.insert(out.end(), o.pre->bytes.begin(), o.pre->bytes.end());
-  out.insert(out.end(), o.params->bytes.begin(), o.params->bytes.end());
-  const std::size_t data_offset = out.size();
-  out.resize(data_offset + frames * frame_bytes, 0);
+  out.zeros(o.zeros);
+  out.append(o.header->bytes);
+  if (o.pre) out.append(o.pre->bytes);
+  out.append(o.params->bytes);
 
   const std::vector<std::uint8_t> empty;
   const std::vector<std::uint8_t>& gx = o.gap_xyz ? o.gap_xyz->bytes : empty;
@@ -124,7 +160,7 @@ std::vector<std::uint8_t> rebuild(const Recording& rec, const Original& o) {
   }
   const double scale = o.scale;
   for (std::size_t f = 0; f < frames; ++f) {
-    std::uint8_t* frame = out.data() + data_offset + f * frame_bytes;
+    std::uint8_t* frame = out.take(frame_bytes);
     for (std::size_t m = 0; m < points; ++m) {
       const std::size_t s = f * points + m;
       std::uint8_t* p = frame + m * pb;
@@ -149,7 +185,7 @@ std::vector<std::uint8_t> rebuild(const Recording& rec, const Original& o) {
         std::memcpy(p, &gx[next_rec * rec_bytes + 4], xyzb);
         std::memcpy(p + xyzb, w, wb);
       } else {
-        // X=Y=Z stay 0 (out was zero-filled)
+        // X=Y=Z stay 0 (the frame was zero-filled)
         std::memcpy(p + xyzb, wv < 0 ? w : flag_word, wb);
       }
     }
@@ -157,8 +193,7 @@ std::vector<std::uint8_t> rebuild(const Recording& rec, const Original& o) {
       std::memcpy(frame + points * pb, o.analog->bytes.data() + f * o.analog_bytes_per_frame,
                   o.analog_bytes_per_frame);
   }
-  if (o.trailing) out.insert(out.end(), o.trailing->bytes.begin(), o.trailing->bytes.end());
-  return out;
+  if (o.trailing) out.append(o.trailing->bytes);
 }
 
 // ---- fresh Intel float file ----
@@ -264,7 +299,8 @@ class ParamWriter {
   bool ok_ = true;
 };
 
-Result<std::vector<std::uint8_t>> fresh(const Recording& rec) {
+// Every error comes before the first byte goes to `out`.
+Status fresh(const Recording& rec, ByteSink& out) {
   const std::size_t points = rec.n_markers(), frames = rec.n_frames;
   const std::string what = rec.source.file_name.empty() ? std::string("recording") : rec.source.file_name;
   if (points == 0) return output_error(what + ": a C3D file needs at least one marker");
@@ -359,34 +395,53 @@ Result<std::vector<std::uint8_t>> fresh(const Recording& rec) {
     std::memcpy(&hdr[396 + 4 * i], l.data(), 4);
   }
 
-  const std::size_t data_offset = hdr.size() + sec->size();
-  std::vector<std::uint8_t> out(data_offset + frames * points * 16, 0);
-  std::memcpy(out.data(), hdr.data(), hdr.size());
-  std::memcpy(out.data() + hdr.size(), sec->data(), sec->size());
+  out.append(hdr);
+  out.append(*sec);
   std::uint8_t gap_word[4];
   put_f32(gap_word, -1.0, kIntel);
-  for (std::size_t s = 0; s < frames * points; ++s) {
-    std::uint8_t* p = out.data() + data_offset + s * 16;
-    const bool present = rec.valid[s] && std::isfinite(rec.xyz[s * 3]) && std::isfinite(rec.xyz[s * 3 + 1]) &&
-                         std::isfinite(rec.xyz[s * 3 + 2]);
-    if (present) {
-      for (int a = 0; a < 3; ++a) put_f32(p + 4 * a, rec.xyz[s * 3 + a], kIntel);  // word 4 stays 0.0f
-    } else {
-      std::memcpy(p + 12, gap_word, 4);  // X=Y=Z=0, word -1.0f (§1.5)
+  for (std::size_t f = 0; f < frames; ++f) {
+    std::uint8_t* frame = out.take(points * 16);
+    for (std::size_t m = 0; m < points; ++m) {
+      const std::size_t s = f * points + m;
+      std::uint8_t* p = frame + m * 16;
+      const bool present = rec.valid[s] && std::isfinite(rec.xyz[s * 3]) && std::isfinite(rec.xyz[s * 3 + 1]) &&
+                           std::isfinite(rec.xyz[s * 3 + 2]);
+      if (present) {
+        for (int a = 0; a < 3; ++a) put_f32(p + 4 * a, rec.xyz[s * 3 + a], kIntel);  // word 4 stays 0.0f
+      } else {
+        std::memcpy(p + 12, gap_word, 4);  // X=Y=Z=0, word -1.0f (§1.5)
+      }
     }
   }
-  out.resize((out.size() + 511) / 512 * 512, 0);  // whole blocks, as c3d.org files are
-  return out;
+  const std::size_t size = hdr.size() + sec->size() + frames * points * 16;
+  out.zeros((size + 511) / 512 * 512 - size);  // whole blocks, as c3d.org files are
+  return {};
 }
 
 }  // namespace
 
-Result<std::vector<std::uint8_t>> format_c3d(const Recording& rec) {
+Status format_c3d(const Recording& rec, const std::function<void(std::string_view)>& write) {
   const std::string what = rec.source.file_name.empty() ? std::string("recording") : rec.source.file_name;
   std::string why;
   if (!recording_is_consistent(rec, &why)) return output_error(what + ": cannot write C3D: " + why);
-  if (auto o = original_layout(rec)) return rebuild(rec, *o);
-  return fresh(rec);
+  ByteSink out(write);
+  if (auto o = original_layout(rec)) {
+    rebuild(rec, *o, out);
+  } else if (Status st = fresh(rec, out); !st) {
+    return st;
+  }
+  out.flush();
+  return {};
+}
+
+Result<std::vector<std::uint8_t>> format_c3d(const Recording& rec) {
+  std::vector<std::uint8_t> bytes;
+  const Status st = format_c3d(rec, [&](std::string_view piece) {
+    bytes.insert(bytes.end(), reinterpret_cast<const std::uint8_t*>(piece.data()),
+                 reinterpret_cast<const std::uint8_t*>(piece.data()) + piece.size());
+  });
+  if (!st) return st.error();
+  return bytes;
 }
 
 double c3d_write_rounding(const Recording& rec) {

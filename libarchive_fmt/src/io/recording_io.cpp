@@ -76,17 +76,21 @@ Result<Recording> read_recording(const std::string& path, const ReadOptions& opt
 
 Status write_recording(const Recording& rec, const std::string& path, bool sync) {
   switch (format_from_extension(path)) {
-    // The text formats go to the file a piece at a time: the whole text of a long take is several times the size
-    // of its coordinates (a 101020-frame, 41-marker CSV: 235 MB; written whole, unpack peaked at 502 MB).
+    // Every format goes to the file a piece at a time: the whole text of a long take is several times the size of
+    // its coordinates (a 101020-frame, 41-marker CSV: 235 MB; written whole, unpack peaked at 502 MB), and its
+    // C3D is 66 MB.
     case FileFormat::trc:
-      return write_file_atomic_from(path, [&](const PieceWriter& write) { format_trc(rec, write); }, sync);
+      return write_file_atomic_from(path, [&](const PieceWriter& write) {
+        format_trc(rec, write);
+        return Status{};
+      }, sync);
     case FileFormat::csv:
-      return write_file_atomic_from(path, [&](const PieceWriter& write) { format_csv(rec, write); }, sync);
-    case FileFormat::c3d: {
-      auto bytes = format_c3d(rec);
-      if (!bytes) return bytes.error();
-      return write_file_atomic(path, *bytes, sync);
-    }
+      return write_file_atomic_from(path, [&](const PieceWriter& write) {
+        format_csv(rec, write);
+        return Status{};
+      }, sync);
+    case FileFormat::c3d:
+      return write_file_atomic_from(path, [&](const PieceWriter& write) { return format_c3d(rec, write); }, sync);
     case FileFormat::unknown: break;
   }
   return usage_error(path + ": unknown output type (use a .trc, .csv or .c3d name)");
