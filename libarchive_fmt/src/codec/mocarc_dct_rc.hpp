@@ -195,7 +195,9 @@ class RangeEncoder {
   [[gnu::always_inline]] void encode_bit(std::uint16_t& p, unsigned bit) {
     const std::uint64_t bound = (range_ >> kProbBits) * p;
     const std::uint64_t mask = bit ? ~std::uint64_t{0} : 0;
-    low_ += bound & mask;
+    const std::uint64_t add = bound & mask;
+    low_ += add;
+    carry_ |= low_ < add;  // bit 64 of low (low < 2^65 between words: see shift())
     range_ = ((range_ - bound) & mask) | (bound & ~mask);
     p = adapt(p, bit != 0);
     if (range_ < kTop64) {  // at most once (see RangeDecoder)
@@ -212,14 +214,16 @@ class RangeEncoder {
   // and the three word shifts write everything. Returns the range-coded part; raw() is the raw part, its last byte
   // padded (spec §5.3). Both live until the next RangeEncoder on this thread.
   const std::vector<std::uint8_t>& finish() {
-    const U128 end = low_ + range_;  // one past the interval
+    const U128 low = (U128{carry_} << 64) | low_;
+    const U128 end = low + range_;  // one past the interval
     unsigned m = 8;
     for (unsigned k = 1; k < 8; ++k) {
       const U128 block = U128{1} << (64 - 8 * k);
-      const U128 v = (low_ + block - 1) & ~(block - 1);
+      const U128 v = (low + block - 1) & ~(block - 1);
       if (v + block <= end) {
         m = k;
-        low_ = v;
+        low_ = static_cast<std::uint64_t>(v);
+        carry_ = static_cast<std::uint64_t>(v >> 64);
         break;
       }
     }
@@ -241,7 +245,7 @@ class RangeEncoder {
   }
   [[gnu::always_inline]] void shift() {
     const auto word = static_cast<std::uint32_t>(low_ >> 32);
-    const auto carry = static_cast<std::uint32_t>(low_ >> 64);
+    const auto carry = static_cast<std::uint32_t>(carry_);
     if (word != 0xFFFFFFFFu || carry != 0) [[likely]] {
       if (pending_ == 0 && !first_) {
         put_word(cache_ + carry);
@@ -253,6 +257,7 @@ class RangeEncoder {
       ++pending_;
     }
     low_ = (low_ & 0xFFFFFFFFu) << 32;
+    carry_ = 0;
   }
   [[gnu::noinline]] void emit_run(std::uint32_t carry) {
     if (!first_) put_word(cache_ + carry);
@@ -266,7 +271,11 @@ class RangeEncoder {
   }
   RawBitWriter raw_;
   std::vector<std::uint8_t>& bytes_;  // the range-coded words
-  U128 low_ = 0;
+  // low, 65 bits, as its low 64 bits and its bit 64 (a 128-bit register took more instructions per bit, and GCC
+  // kept it in memory; bench/README.md, seventeenth session). After a word goes out low < 2^64 and range < 2^64,
+  // and low + range never grows, so low < 2^65 until the next word.
+  std::uint64_t low_ = 0;
+  std::uint64_t carry_ = 0;
   std::uint64_t range_ = ~std::uint64_t{0};
   std::uint32_t cache_ = 0;
   std::uint64_t pending_ = 0;
