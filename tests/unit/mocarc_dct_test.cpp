@@ -708,6 +708,43 @@ TEST(MocarcDct, TransformLengthIsTheSmallestTwoThreeFiveNumber) {
   EXPECT_FALSE(is_transform_length((std::size_t{1} << 62) * 3 / 2 + 7));
 }
 
+// spec §5.1: the range coder round trip over long random runs of adaptive bits (probabilities driven to both
+// extremes, so that low often passes 2^64 and carries into the word before it) mixed with direct bits; the decoder
+// finds where the range-coded part ends (§4 step 7), whatever the raw part's bytes after it.
+TEST(MocarcDct, RangeCoderRoundTripsWithCarries) {
+  using namespace detail::dct;
+  std::mt19937_64 rng(5);
+  for (int round = 0; round < 40; ++round) {
+    const int n = 1 + static_cast<int>(rng() % 20000);
+    std::vector<std::uint16_t> models(8, kProbInit);
+    std::vector<std::pair<unsigned, unsigned>> bits;  // (model, bit)
+    std::vector<std::pair<std::uint64_t, unsigned>> direct;
+    RangeEncoder rc;
+    for (int i = 0; i < n; ++i) {
+      const unsigned m = static_cast<unsigned>(rng() % models.size());
+      // model m's bits are 1 with probability m / 7: models 0 and 7 are driven to the extremes
+      const unsigned bit = rng() % 7 < m ? 1u : 0u;
+      rc.encode_bit(models[m], bit);
+      bits.emplace_back(m, bit);
+      if (rng() % 5 == 0) {
+        const unsigned k = static_cast<unsigned>(rng() % 12);
+        const std::uint64_t v = rng() & ((std::uint64_t{1} << k) - 1);
+        rc.encode_direct(v, k);
+        direct.emplace_back(v, k);
+      }
+    }
+    std::vector<std::uint8_t> body = rc.finish();
+    const std::vector<std::uint8_t>& raw = rc.raw();
+    body.insert(body.end(), raw.rbegin(), raw.rend());
+    std::fill(models.begin(), models.end(), kProbInit);
+    RangeDecoder rd(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size()));
+    for (const auto& [m, bit] : bits) ASSERT_EQ(rd.decode_bit(models[m]), bit) << "round " << round;
+    // the direct bits went to their own part: read after the adaptive ones, in the order they were written
+    for (const auto& [v, k] : direct) ASSERT_EQ(rd.decode_direct(k), v) << "round " << round;
+    EXPECT_TRUE(rd.finished_cleanly()) << "round " << round;
+  }
+}
+
 // spec §5.3: direct values of 0 to 64 bits, most significant bit first, packed from each byte's most significant
 // bit, the last byte padded with zeros, read back as written and exactly to the end.
 TEST(MocarcDct, DirectBitsReadBackAsWritten) {
