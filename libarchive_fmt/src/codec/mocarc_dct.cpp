@@ -760,7 +760,7 @@ std::size_t find_corrections_from(const double* x, const double* rc, const std::
   for (; i < n; ++i) {
     if (!valid[i]) continue;
     const double r = x[i] - rc[i];
-    if (std::fabs(r) <= bound) continue;
+    if (!(std::fabs(r) > bound)) continue;  // as the AVX2 loop's ordered comparison: a NaN is no correction
     const double v = std::nearbyint(std::clamp(r / corr_step, -4.0e18, 4.0e18));
     if (v != 0) out[m++] = {static_cast<std::uint32_t>(i), static_cast<std::int64_t>(v)};
   }

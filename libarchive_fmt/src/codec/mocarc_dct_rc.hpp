@@ -92,7 +92,7 @@ class RawBitWriter {
     }
   }
   std::vector<std::uint8_t>& bytes_;
-  std::uint64_t acc_ = 0;  // the n_ < 32 bits not yet in a byte
+  std::uint64_t acc_ = 0;  // the n_ < 32 bits not yet written
   unsigned n_ = 0;
 };
 
@@ -180,8 +180,8 @@ using BackwardRawBitReader = BasicRawBitReader<true>;   // version 6
 
 inline constexpr std::uint64_t kTop64 = std::uint64_t{1} << 32;  // spec §5.1 (v5): renormalise below 2^32
 
-// spec §5.1. The low register has 64 bits and a carry (held in 128); its 32-bit words go out through a cached
-// word and a count of pending 0xFFFFFFFF words, as LZMA's bytes do; the first word, always 0, is not written.
+// spec §5.1. The low register has 64 bits and a carry (its bit 64, held apart); its 32-bit words go out through a
+// cached word and a count of pending 0xFFFFFFFF words, as LZMA's bytes do; the first word, always 0, is not written.
 // finish() (version 6) ends the stream on the first byte-aligned interval inside the final one, with as few bytes as
 // possible. (Version 5 ended on the value of [low, low + range) with the most trailing zero bits, without its
 // trailing zero bytes; mocarc writes version 6 only.)
