@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <thread>
 
@@ -50,6 +51,8 @@ Recording long_recording() {
 }
 
 pid_t spawn_mocarc(const std::vector<std::string>& args) {
+  std::fflush(stdout);  // else the child's freopen writes out what the parent had buffered
+  std::fflush(stderr);
   const pid_t pid = ::fork();
   if (pid == 0) {
     std::vector<char*> argv;
@@ -159,6 +162,54 @@ TEST(SafeWrite, FullDiskDuringUnpackGivesExit4AndNoOutput) {
   EXPECT_FALSE(fs::exists(out));
   EXPECT_EQ(test::count_files(mnt), 0);
   ::umount(mnt.c_str());
+}
+
+// An unpack interrupted (SIGTERM, SIGINT, SIGHUP) while it writes a long output removes its temporary file and
+// dies of the signal: neither the output nor a temporary is left. The kill comes later and later until the unpack
+// finishes first; at least one kill must land before it has finished (the 15-minute take's CSV is about 250 MB).
+TEST(SafeWrite, InterruptedUnpackLeavesNothing) {
+  test::TempDir dir;
+  const std::string input = dir.file("long.c3d"), archive = dir.file("long.mocarc"), output = dir.file("long.csv");
+  ASSERT_TRUE(write_recording(long_recording(), input).ok());
+  ASSERT_EQ(test::run_mocarc("pack " + test::q(input) + " -o " + test::q(archive)).exit_code, 0);
+  fs::remove(input);
+  int landed = 0;
+  const int signals[] = {SIGTERM, SIGINT, SIGHUP};
+  int round = 0;
+  for (double delay : {0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2, 2.0, 4.0}) {
+    const int sig = signals[round++ % 3];
+    fs::remove(output);
+    const auto t0 = std::chrono::steady_clock::now();
+    const pid_t pid = spawn_mocarc({"unpack", archive, "-o", output});
+    ASSERT_GT(pid, 0);
+    int status = 0;
+    bool exited = false;
+    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < delay) {
+      if (::waitpid(pid, &status, WNOHANG) == pid) {
+        exited = true;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    if (!exited) {
+      ::kill(pid, sig);
+      ::waitpid(pid, &status, 0);
+    }
+    const bool killed = WIFSIGNALED(status) && WTERMSIG(status) == sig;
+    const auto tmps = temporaries(dir.path());
+    std::printf("[interrupt] signal %d after %.2f s: %s; output %s; %zu temporary file(s) left\n", sig, delay,
+                killed ? "killed by it" : "unpack had finished", fs::exists(output) ? "exists" : "absent", tmps.size());
+    EXPECT_TRUE(tmps.empty()) << "after " << delay << " s";
+    if (killed) {
+      EXPECT_FALSE(fs::exists(output));
+      ++landed;
+      continue;
+    }
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+    EXPECT_TRUE(fs::exists(output));
+    break;
+  }
+  EXPECT_GE(landed, 1) << "no signal came while unpack was writing";
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <iostream>
 #include <thread>
 
@@ -27,15 +28,6 @@ struct PackArgs {
   bool force = false, json = false, keep_zero = false;
   unsigned threads = 0;
 };
-
-// The temporary file of a pack in progress, removed if the process is interrupted (SIGINT/SIGTERM/SIGHUP).
-// A kill -9 cannot be caught: then the temporary file stays, under its own name, never under the final one.
-char g_tmp_path[4096] = {0};
-extern "C" void remove_tmp_and_reraise(int sig) {
-  if (g_tmp_path[0]) ::unlink(g_tmp_path);
-  std::signal(sig, SIG_DFL);
-  std::raise(sig);
-}
 
 // The input is read through a memory map (ReadOptions::map_file): if it shrinks meanwhile (another program
 // truncates it), reading the lost pages raises SIGBUS. Reported as an input error naming the file (exit 3);
@@ -108,17 +100,13 @@ int run_pack(const PackArgs& a, const CLI::App& sub) {
   auto warm_last = warm_up_async(dct ? rec->n_frames : 0, 0, dct, dct);
 
   const std::string tmp = temporary_path_for(a.output);
-  std::snprintf(g_tmp_path, sizeof g_tmp_path, "%s", tmp.c_str());
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, remove_tmp_and_reraise);
+  std::optional<TemporaryFile> registered(std::in_place, tmp);  // removed if the process is interrupted (main.cpp)
   auto packed = pack_recording(*rec, tmp, s);
-  if (!packed) {
-    g_tmp_path[0] = 0;
-    return fail(Error{packed.error().kind, a.output + ": " + packed.error().message});
-  }
+  if (!packed) return fail(Error{packed.error().kind, a.output + ": " + packed.error().message});
   timing::Scope t_commit("pack: commit (fsync, rename)");
   Status st = commit_temporary(tmp, a.output);
   t_commit.stop();
-  g_tmp_path[0] = 0;
+  registered.reset();
   if (!st) return fail(st.error());
   ArchiveSummary& summary = packed->summary;
   summary.file_bytes = std::filesystem::file_size(a.output, ec);

@@ -4,9 +4,9 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <sstream>
 #include <iostream>
 #include <thread>
@@ -69,14 +69,6 @@ Result<std::vector<std::size_t>> find_markers(const std::string& list, const std
   return out;
 }
 
-// The temporary archive of a study in progress, removed if the process is interrupted (as pack does).
-char g_study_tmp[4096] = {0};
-extern "C" void remove_study_tmp_and_reraise(int sig) {
-  if (g_study_tmp[0]) ::unlink(g_study_tmp);
-  std::signal(sig, SIG_DFL);
-  std::raise(sig);
-}
-
 Status write_text_file(const fs::path& path, const std::string& text) {
   const auto* p = reinterpret_cast<const std::uint8_t*>(text.data());
   return write_file_atomic(path.string(), std::span<const std::uint8_t>(p, text.size()));
@@ -109,10 +101,9 @@ int run_study_command(const StudyArgs& a) {
   opt.work_dir = parent.string();  // temporary archives beside the output folder, removed as they are measured
   // Beside DIR (which is made only once everything is computed): ".<DIR>.study.mocarc.tmp-<pid>-<n>".
   opt.temp_archive = temporary_path_for((parent / (dir.filename().string() + ".study.mocarc")).string());
-  std::snprintf(g_study_tmp, sizeof g_study_tmp, "%s", opt.temp_archive.c_str());
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, remove_study_tmp_and_reraise);
+  std::optional<TemporaryFile> registered(std::in_place, opt.temp_archive);  // removed if interrupted (main.cpp)
   auto result = mocarc::run_study(studied, opt);
-  g_study_tmp[0] = 0;
+  registered.reset();
   if (!result) return fail(result.error());
 
   // Everything is computed; only now is anything written.

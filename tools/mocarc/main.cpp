@@ -12,9 +12,11 @@
 #include <malloc.h>
 #include <sys/mman.h>
 #include <unistd.h>
+#include <csignal>
 #include <iostream>
 
 #include "cli.hpp"
+#include "mocarc/files.hpp"
 #include "mocarc/timing.hpp"
 
 namespace {
@@ -49,10 +51,20 @@ void configure_heap() {
   if (hi > lo) ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // advice only: failure is harmless
 }
 
+// An interrupted command (Ctrl-C, kill, a closed terminal) removes the temporary files it was writing, pack's
+// archive, unpack's output, study's archives, then dies of the signal as it would have (exit 130 for SIGINT in a
+// shell). A kill -9 cannot be caught: its temporary file stays, under its own name, never under the final one.
+extern "C" void remove_temporaries_and_reraise(int sig) {
+  mocarc::remove_temporary_files();
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   configure_heap();
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, remove_temporaries_and_reraise);
   CLI::App app{"mocarc: archive optical motion-capture recordings under a guaranteed error bound"};
   app.set_version_flag("--version", "mocarc " MOCARC_VERSION);
   app.require_subcommand(1);

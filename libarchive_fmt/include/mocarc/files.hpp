@@ -37,6 +37,23 @@ class MappedFile {
   std::size_t size_ = 0;
 };
 
+// The temporary files this process is writing, so that a signal handler can remove them. write_file_atomic_from
+// registers its own while it writes; a caller that writes one otherwise (pack's archive, study's) holds a
+// TemporaryFile for it. remove_temporary_files() unlinks every registered one and is async-signal-safe: the tools
+// call it on SIGINT, SIGTERM and SIGHUP before they die of the signal. A path of 4096 bytes or more, or more
+// than 16 at once, is not registered (it is still never left under the final name).
+class TemporaryFile {
+ public:
+  explicit TemporaryFile(const std::string& path);
+  ~TemporaryFile();
+  TemporaryFile(const TemporaryFile&) = delete;
+  TemporaryFile& operator=(const TemporaryFile&) = delete;
+
+ private:
+  int slot_ = -1;
+};
+void remove_temporary_files() noexcept;
+
 // A unique temporary name in the directory of `final_path` (".<name>.tmp-<pid>-<n>").
 std::string temporary_path_for(const std::string& final_path);
 

@@ -16,6 +16,36 @@ namespace mocarc {
 
 namespace fs = std::filesystem;
 
+namespace {
+constexpr int kTemporarySlots = 16;
+constexpr std::size_t kTemporaryPathMax = 4096;
+char g_temporary_paths[kTemporarySlots][kTemporaryPathMax];
+// 0: free; 1: being filled or emptied; 2: holds a path. Lock-free, so that the handler may read it.
+std::atomic<int> g_temporary_state[kTemporarySlots];
+static_assert(std::atomic<int>::is_always_lock_free);
+}  // namespace
+
+TemporaryFile::TemporaryFile(const std::string& path) {
+  if (path.size() >= kTemporaryPathMax) return;
+  for (int i = 0; i < kTemporarySlots; ++i) {
+    int expected = 0;
+    if (!g_temporary_state[i].compare_exchange_strong(expected, 1)) continue;
+    std::memcpy(g_temporary_paths[i], path.c_str(), path.size() + 1);
+    g_temporary_state[i].store(2);
+    slot_ = i;
+    return;
+  }
+}
+
+TemporaryFile::~TemporaryFile() {
+  if (slot_ >= 0) g_temporary_state[slot_].store(0);
+}
+
+void remove_temporary_files() noexcept {
+  for (int i = 0; i < kTemporarySlots; ++i)
+    if (g_temporary_state[i].load() == 2) ::unlink(g_temporary_paths[i]);
+}
+
 Result<std::vector<std::uint8_t>> read_file_bytes(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) return input_error(path + ": no such file");
@@ -121,6 +151,7 @@ Status write_file_atomic(const std::string& final_path, std::span<const std::uin
 Status write_file_atomic_from(const std::string& final_path, const std::function<Status(const PieceWriter&)>& produce,
                               bool sync) {
   const std::string tmp = temporary_path_for(final_path);
+  const TemporaryFile registered(tmp);  // removed by the tools' signal handlers if they are interrupted
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return output_error(final_path + ": cannot create a file in its folder: " + std::strerror(errno));
