@@ -322,14 +322,28 @@ TEST_F(Cli, UnpackOfAnEmptyTimeRangeIsAUsageError) {
   r = run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.011 --to 0.019");
   expect_failure(r, 2, "no frame lies in [0.011 s, 0.019 s)");
   expect_failure(run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.02 --to 0.01"), 2, "--to must be after --from");
+  // A time far past the end is the end (it once overflowed its conversion to a frame: --to inf held no frame).
+  expect_failure(run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 1e300"), 2, "after the recording's last frame");
+  expect_failure(run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from nan"), 2, "--from must be a number of seconds");
+  expect_failure(run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --markers ''"), 2, "--markers names no marker");
   EXPECT_EQ(test::count_files(dir.path()), 2);  // small.trc and a.mocarc: no output was written
+  r = run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --to inf");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto whole = read_recording(csv);
+  ASSERT_TRUE(whole.ok()) << whole.error().message;
+  EXPECT_EQ(whole->n_frames, 4u);
   // The last frame alone, and a --to past the end, which stops at the last frame.
-  r = run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.03 --to 5");
+  r = run_mocarc("unpack " + q(out) + " -o " + q(csv) + " --from 0.03 --to 1e300 --force");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto b = read_recording(csv);
   ASSERT_TRUE(b.ok()) << b.error().message;
   EXPECT_EQ(b->n_frames, 1u);
   EXPECT_EQ(b->first_frame, 4);
+  // A folder in the output's place is named as one, with or without --force.
+  const std::string folder = dir.file("c.csv");
+  std::filesystem::create_directory(folder);
+  expect_failure(run_mocarc("unpack " + q(out) + " -o " + q(folder)), 4, "c.csv: is a directory");
+  expect_failure(run_mocarc("unpack " + q(out) + " -o " + q(folder) + " --force"), 4, "c.csv: is a directory");
 }
 
 }  // namespace

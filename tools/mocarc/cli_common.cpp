@@ -26,8 +26,9 @@ int fail(const Error& e) {
 Status check_output_path(const std::string& path, bool force) {
   std::error_code ec;
   if (fs::exists(path, ec)) {
-    if (!force) return output_error(path + ": already exists; not overwritten (use --force to replace it)");
+    // a folder is refused as such, with or without --force (which could not replace it)
     if (fs::is_directory(path, ec)) return output_error(path + ": is a directory");
+    if (!force) return output_error(path + ": already exists; not overwritten (use --force to replace it)");
   }
   fs::path dir = fs::path(path).parent_path();
   if (!dir.empty() && !fs::is_directory(dir, ec)) return output_error(path + ": folder " + dir.string() + " does not exist");

@@ -31,19 +31,25 @@ int run_unpack(const UnpackArgs& a, const CLI::App& sub) {
   const bool dct = s.layout.scheme == kDefaultScheme;
   auto warm_last = warm_up_async(dct ? s.n_frames : 0, s.layout.block_frames, false, dct);
   DecodeSelection sel;
+  if (sub.count("--markers") && a.markers.empty()) return fail(usage_error("--markers names no marker"));
   if (!a.markers.empty()) {
     auto m = parse_marker_list(a.markers, s.marker_names);
     if (!m) return fail(m.error());
     sel.markers = *m;
   }
-  // --from/--to are seconds from the first stored frame; --to is exclusive.
+  // --from/--to are seconds from the first stored frame; --to is exclusive. The first frame at or after t, at most
+  // n_frames (computed in double first: a time far past the end, or infinity, is the end).
+  const auto frame_at = [&](double t) {
+    const double f = std::ceil(t * s.rate_hz - 1e-9);
+    return f >= static_cast<double>(s.n_frames) ? s.n_frames : static_cast<std::size_t>(std::max(f, 0.0));
+  };
   if (sub.count("--from")) {
-    if (!(a.from_s >= 0)) return fail(usage_error("--from must be >= 0 seconds"));
-    sel.frame_begin = std::min<std::size_t>(s.n_frames, static_cast<std::size_t>(std::ceil(a.from_s * s.rate_hz - 1e-9)));
+    if (!(a.from_s >= 0)) return fail(usage_error("--from must be a number of seconds >= 0"));
+    sel.frame_begin = frame_at(a.from_s);
   }
   if (sub.count("--to")) {
-    if (!(a.to_s >= 0)) return fail(usage_error("--to must be >= 0 seconds"));
-    sel.frame_end = std::min<std::size_t>(s.n_frames, static_cast<std::size_t>(std::ceil(a.to_s * s.rate_hz - 1e-9)));
+    if (!(a.to_s >= 0)) return fail(usage_error("--to must be a number of seconds >= 0"));
+    sel.frame_end = frame_at(a.to_s);
   }
   if (sub.count("--from") && sub.count("--to") && !(a.to_s > a.from_s)) return fail(usage_error("--to must be after --from"));
   // A range that holds no frame is refused, not written as an empty recording. Frame f is at f / rate seconds.
