@@ -13,7 +13,7 @@ namespace {
 
 struct PlotArgs {
   std::string archive, against, output, kind = "wireframe", marker, axis = "x", plane = "all", title;
-  std::size_t frame = 0;
+  long long frame = 0;  // signed, so that a negative index is refused as such, not wrapped
   int width = 1000, height = 600;
   bool force = false, follow = false;
 };
@@ -45,7 +45,8 @@ int run_plot(const PlotArgs& a, const CLI::App& sub) {
   auto axis = parse_axis(a.axis);
   if (!axis) return fail(axis.error());
   rq.axis = *axis;
-  rq.frame = a.frame;
+  if (a.frame < 0) return fail(usage_error(a.archive + ": frame index " + std::to_string(a.frame) + " is out of range: indices start at 0"));
+  rq.frame = static_cast<std::size_t>(a.frame);
   rq.follow = a.follow;
   rq.width = a.width;
   rq.height = a.height;
