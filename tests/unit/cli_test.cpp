@@ -94,7 +94,14 @@ TEST_F(Cli, BadUsageIsExit2) {
   // One value per key: a repeated key is refused rather than the first value silently lost.
   expect_failure(run_mocarc("pack " + q(trc()) + " -o x.mocarc --meta performer=A --meta piece=P --meta performer=B"), 2,
                  "--meta performer is given twice ('A' and 'B')");
+  // Counts are whole numbers >= 0: "-5" used to be read as 2^64 - 5 (study --frames -5 studied every frame).
+  expect_failure(run_mocarc("pack " + q(trc()) + " -o x.mocarc --scheme study-fft --window -1"), 2,
+                 "--window: must be a whole number >= 0, not '-1'");
+  expect_failure(run_mocarc("pack " + q(trc()) + " -o x.mocarc --scheme study-fft --overlap -3"), 2, "--overlap");
+  expect_failure(run_mocarc("study " + q(trc()) + " -o " + q(dir.file("st")) + " --frames -5"), 2,
+                 "--frames: must be a whole number >= 0, not '-5'");
   EXPECT_FALSE(std::filesystem::exists("x.mocarc"));
+  EXPECT_FALSE(std::filesystem::exists(dir.file("st")));
 }
 
 TEST_F(Cli, ExistingOutputNeedsForce) {

@@ -31,6 +31,10 @@ Result<double> parse_length_mm(const std::string& text);
 // Marker indices for a comma-separated list of names (exact match). ErrorKind::usage naming unknown ones.
 Result<std::vector<std::size_t>> parse_marker_list(const std::string& list, const std::vector<std::string>& names);
 
+// For options that count (frames, a window, an overlap): the text must be a whole number >= 0. CLI11 reads "-5"
+// into a std::size_t as 2^64 - 5; this refuses it first, as a usage error ("--frames: ...").
+const CLI::Validator& whole_number();
+
 // The summary of an archive as JSON / as text lines (inspect and pack share them).
 Json summary_json(const ArchiveSummary& s);
 std::string summary_text(const ArchiveSummary& s);

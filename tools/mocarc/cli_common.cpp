@@ -35,6 +35,16 @@ Status check_output_path(const std::string& path, bool force) {
   return {};
 }
 
+const CLI::Validator& whole_number() {
+  static const CLI::Validator v(
+      [](std::string& text) -> std::string {
+        const bool digits = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+        return digits ? std::string() : "must be a whole number >= 0, not '" + text + "'";
+      },
+      "N");
+  return v;
+}
+
 Result<double> parse_length_mm(const std::string& text) {
   double v = 0;
   const char* b = text.data();

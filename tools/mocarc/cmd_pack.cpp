@@ -151,8 +151,10 @@ void add_pack(CLI::App& app, int& rc) {
                              "bound on the study's error rate (eq. 2) of every marker axis, e.g. 0.05");
   me->excludes(mr);
   sub->add_option("--scheme", a->scheme, "codec scheme (default mocarc-dct; study-fft is the study's method)");
-  sub->add_option("--window", a->window, "study-fft: FFT window length in frames (default 1024)");
-  sub->add_option("--overlap", a->overlap, "study-fft: frames shared by consecutive windows (default 0: side by side)");
+  sub->add_option("--window", a->window, "study-fft: FFT window length in frames (default 1024)")
+      ->check(whole_number());
+  sub->add_option("--overlap", a->overlap, "study-fft: frames shared by consecutive windows (default 0: side by side)")
+      ->check(whole_number());
   sub->add_option("--select", a->select, "study-fft: keep coefficients by power or by frequency (default frequency)")
       ->check(CLI::IsMember({"power", "frequency"}));
   sub->add_option("--meta", a->meta, "descriptive metadata KEY=VALUE (performer, piece, section, capture_system, rights, ...)");

@@ -155,8 +155,8 @@ void add_study(CLI::App& app, int& rc) {
   sub->add_option("INPUT", a->input, "recording to study (.c3d, .trc, .csv)")->required();
   sub->add_option("-o,--output", a->output_dir, "folder for study.md and the plots (default: INPUT's name + _study)");
   sub->add_option("--markers", a->markers, "only these markers, comma-separated names");
-  sub->add_option("--frames", a->frames, "only the first N frames (default: all)");
-  sub->add_option("--overlap-divisor", a->overlap_divisor, "overlapped windows share window/D frames (default 4)");
+  sub->add_option("--frames", a->frames, "only the first N frames (default: all)")->check(whole_number());
+  sub->add_option("--overlap-divisor", a->overlap_divisor, "overlapped windows share window/D frames (default 4)")->check(whole_number());
   sub->add_option("--threads", a->threads, "worker threads (default: all cores)");
   sub->add_flag("-f,--force", a->force, "replace an existing study.md and plots");
   sub->callback([a, &rc] { rc = run_study_command(*a); });
