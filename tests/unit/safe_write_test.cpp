@@ -68,6 +68,23 @@ pid_t spawn_mocarc(const std::vector<std::string>& args) {
   return pid;
 }
 
+// Runs mocarc with args; if it is still running after `delay` seconds, sends it `sig` and waits. Returns whether it
+// had exited by itself; status is its wait status either way.
+bool run_or_signal_after(const std::vector<std::string>& args, double delay, int sig, int& status) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const pid_t pid = spawn_mocarc(args);
+  EXPECT_GT(pid, 0);
+  if (pid <= 0) return false;
+  status = 0;
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < delay) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ::kill(pid, sig);
+  ::waitpid(pid, &status, 0);
+  return false;
+}
+
 std::vector<fs::path> temporaries(const fs::path& dir) {
   std::vector<fs::path> out;
   for (const auto& e : fs::directory_iterator(dir))
@@ -84,22 +101,8 @@ TEST(SafeWrite, KillDashNineDuringPackLeavesNothingBroken) {
   bool completed = false;
   for (double delay : {0.3, 1.0, 2.5, 5.0, 10.0, 20.0}) {
     fs::remove(output);
-    const auto t0 = std::chrono::steady_clock::now();
-    const pid_t pid = spawn_mocarc({"pack", input, "-o", output, "--threads", "2"});
-    ASSERT_GT(pid, 0);
     int status = 0;
-    bool exited = false;
-    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < delay) {
-      if (::waitpid(pid, &status, WNOHANG) == pid) {
-        exited = true;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    if (!exited) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, &status, 0);
-    }
+    const bool exited = run_or_signal_after({"pack", input, "-o", output, "--threads", "2"}, delay, SIGKILL, status);
     const auto tmps = temporaries(dir.path());
     const bool final_exists = fs::exists(output);
     std::printf("[kill-9] after %.1f s: %s; final name %s; %zu temporary file(s) left\n", delay,
@@ -179,22 +182,8 @@ TEST(SafeWrite, InterruptedUnpackLeavesNothing) {
   for (double delay : {0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2, 2.0, 4.0}) {
     const int sig = signals[round++ % 3];
     fs::remove(output);
-    const auto t0 = std::chrono::steady_clock::now();
-    const pid_t pid = spawn_mocarc({"unpack", archive, "-o", output});
-    ASSERT_GT(pid, 0);
     int status = 0;
-    bool exited = false;
-    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < delay) {
-      if (::waitpid(pid, &status, WNOHANG) == pid) {
-        exited = true;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-    if (!exited) {
-      ::kill(pid, sig);
-      ::waitpid(pid, &status, 0);
-    }
+    run_or_signal_after({"unpack", archive, "-o", output}, delay, sig, status);
     const bool killed = WIFSIGNALED(status) && WTERMSIG(status) == sig;
     const auto tmps = temporaries(dir.path());
     std::printf("[interrupt] signal %d after %.2f s: %s; output %s; %zu temporary file(s) left\n", sig, delay,
