@@ -194,7 +194,7 @@ TEST_F(CliViews, PlotBadRequestsAreUsageErrors) {
   EXPECT_NE(r.err.find(name + ": frame index 100000 is out of range"), std::string::npos) << r.err;
   r = run_mocarc(a + "--kind wireframe --frame -1 -o " + q(out));  // once wrapped to 18446744073709551615
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find(name + ": frame index -1 is out of range"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--frame: must be a whole number >= 0, not '-1'"), std::string::npos) << r.err;
   EXPECT_EQ(run_mocarc(a + "--kind wireframe --plane ab -o " + q(out)).exit_code, 2);
   EXPECT_EQ(test::count_files(dir.path()), 0) << "a failed plot left a file";
   test::write_text(out, "x");

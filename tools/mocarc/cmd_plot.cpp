@@ -13,7 +13,7 @@ namespace {
 
 struct PlotArgs {
   std::string archive, against, output, kind = "wireframe", marker, axis = "x", plane = "all", title;
-  long long frame = 0;  // signed, so that a negative index is refused as such, not wrapped
+  std::size_t frame = 0;
   int width = 1000, height = 600;
   bool force = false, follow = false;
 };
@@ -45,8 +45,7 @@ int run_plot(const PlotArgs& a, const CLI::App& sub) {
   auto axis = parse_axis(a.axis);
   if (!axis) return fail(axis.error());
   rq.axis = *axis;
-  if (a.frame < 0) return fail(usage_error(a.archive + ": frame index " + std::to_string(a.frame) + " is out of range: indices start at 0"));
-  rq.frame = static_cast<std::size_t>(a.frame);
+  rq.frame = a.frame;
   rq.follow = a.follow;
   rq.width = a.width;
   rq.height = a.height;
@@ -94,7 +93,7 @@ void add_plot(CLI::App& app, int& rc) {
                   "error (= frame-error: per-frame error, needs --against)");
   sub->add_option("--marker", a->marker, "trajectory: marker name (default: the first marker)");
   sub->add_option("--axis", a->axis, "trajectory: x, y or z (default x)");
-  sub->add_option("--frame", a->frame, "wireframe: frame index from 0 (default 0)");
+  sub->add_option("--frame", a->frame, "wireframe: frame index from 0 (default 0)")->check(whole_number());
   sub->add_option("--plane", a->plane, "wireframe: xy, yz, xz or all (default all)");
   sub->add_flag("--follow", a->follow, "wireframe: scale to the figure at this frame, not to the whole take");
   sub->add_option("--width", a->width, "width in pixels (PNG) or points (SVG), default 1000");

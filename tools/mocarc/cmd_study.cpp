@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <optional>
 #include <sstream>
 #include <iostream>
 #include <thread>
@@ -101,9 +100,7 @@ int run_study_command(const StudyArgs& a) {
   opt.work_dir = parent.string();  // temporary archives beside the output folder, removed as they are measured
   // Beside DIR (which is made only once everything is computed): ".<DIR>.study.mocarc.tmp-<pid>-<n>".
   opt.temp_archive = temporary_path_for((parent / (dir.filename().string() + ".study.mocarc")).string());
-  std::optional<TemporaryFile> registered(std::in_place, opt.temp_archive);  // removed if interrupted (main.cpp)
-  auto result = mocarc::run_study(studied, opt);
-  registered.reset();
+  auto result = mocarc::run_study(studied, opt);  // its temporary archive is registered (files.hpp, main.cpp)
   if (!result) return fail(result.error());
 
   // Everything is computed; only now is anything written.

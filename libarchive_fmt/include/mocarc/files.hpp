@@ -70,6 +70,7 @@ Status write_file_atomic(const std::string& final_path, std::span<const std::uin
 // need not be held whole in memory (unpack's TRC, CSV and C3D). If `produce` returns an error, nothing is left
 // behind and that error is returned.
 using PieceWriter = std::function<void(std::string_view)>;
+inline constexpr std::size_t kPieceBytes = std::size_t{1} << 20;  // the size of the pieces io's writers hand on
 Status write_file_atomic_from(const std::string& final_path, const std::function<Status(const PieceWriter&)>& produce,
                               bool sync = true);
 

@@ -156,18 +156,13 @@ Status write_file_atomic_from(const std::string& final_path, const std::function
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return output_error(final_path + ": cannot create a file in its folder: " + std::strerror(errno));
     // After a failed write the stream stays bad and the later pieces are dropped; the check below reports it.
-    const Status made =
+    Status made =
         produce([&](std::string_view piece) { out.write(piece.data(), static_cast<std::streamsize>(piece.size())); });
+    if (made && !out.flush()) made = output_error(final_path + ": write failed (disk full?)");
     if (!made) {
       out.close();
       std::remove(tmp.c_str());
       return made;
-    }
-    out.flush();
-    if (!out) {
-      out.close();
-      std::remove(tmp.c_str());
-      return output_error(final_path + ": write failed (disk full?)");
     }
   }
   return commit_temporary(tmp, final_path, sync);

@@ -29,6 +29,7 @@
 
 #include "io/c3d_detail.hpp"
 #include "mocarc/c3d.hpp"
+#include "mocarc/files.hpp"
 
 namespace mocarc {
 
@@ -36,11 +37,11 @@ using namespace c3d_detail;
 
 namespace {
 
-// The file's bytes handed on in pieces of about kPieceBytes (a long take's C3D need not be held whole: a
-// 101020-frame, 41-marker file is 66 MB). Space for the point data is taken frame by frame, zero-filled.
+// The file's bytes handed on in pieces of about kPieceBytes (files.hpp, as the text writers': a long take's C3D need
+// not be held whole, a 101020-frame, 41-marker file is 66 MB). Space for the point data is taken frame by frame,
+// zero-filled.
 class ByteSink {
  public:
-  static constexpr std::size_t kPieceBytes = std::size_t{1} << 20;
   explicit ByteSink(const std::function<void(std::string_view)>& write) : write_(write) { buf_.reserve(kPieceBytes); }
   void append(const std::uint8_t* p, std::size_t n) {
     if (buf_.size() + n > kPieceBytes) flush();
@@ -52,7 +53,7 @@ class ByteSink {
   }
   void append(const std::vector<std::uint8_t>& v) { append(v.data(), v.size()); }
   void zeros(std::size_t n) {
-    for (; n > 0;) {
+    while (n > 0) {
       const std::size_t k = std::min(n, kPieceBytes);
       take(k);
       n -= k;

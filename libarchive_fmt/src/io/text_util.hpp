@@ -12,6 +12,7 @@
 #include <system_error>
 #include <vector>
 
+#include "mocarc/files.hpp"
 #include "mocarc/recording.hpp"
 
 namespace mocarc::textio {
@@ -215,8 +216,8 @@ inline std::string quote_field(std::string_view s) {
 
 // The text writers' data rows, one per frame: the frame number, the time (first_time + f / rate), then x, y, z
 // of every marker (three empty fields for a gap), fields separated by `sep`. They follow `head` (the header
-// lines) and go to `write` in pieces of about a mebibyte, so that a long take's text is never held whole.
-inline constexpr std::size_t kPieceBytes = std::size_t{1} << 20;
+// lines) and go to `write` in pieces of about kPieceBytes (files.hpp), so that a long take's text is never held
+// whole.
 inline void write_frame_rows(std::string head, const Recording& rec, char sep, double first_time,
                              const std::function<void(std::string_view)>& write) {
   std::string out = std::move(head);

@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "codec/study_fft.hpp"
+#include "mocarc/files.hpp"
 #include "mocarc/pipeline.hpp"
 
 namespace mocarc {
@@ -242,6 +243,7 @@ Result<StudyResult> run_study(const Recording& rec, const StudyOptions& opt) {
   const std::string tmp = !opt.temp_archive.empty()
                               ? opt.temp_archive
                               : (base / (".mocarc-study-" + std::to_string(::getpid()) + ".mocarc")).string();
+  const TemporaryFile registered(tmp);  // removed by the tools' signal handlers if the study is interrupted
   PackSettings ps;
   ps.threads = threads;
   ps.writer = opt.writer;
