@@ -448,6 +448,8 @@ TEST(MocarcDct, VectorLoopsMakeTheScalarBytes) {
     if ((i / 7) % 11 == 3 || i % 13 == 5) {
       gappy.valid[i] = 0;
       gappy.x[i] = i % 2 ? std::numeric_limits<double>::quiet_NaN() : gappy.x[i] + 1000.0;
+    } else if (i % 17 == 2) {
+      gappy.x[i] = 0;  // valid zeros: left out of the error rate (spec/FORMAT.md §3.6)
     }
   struct Case {
     const ChannelSet& cs;
@@ -468,6 +470,29 @@ TEST(MocarcDct, VectorLoopsMakeTheScalarBytes) {
     std::size_t differ = 0;
     for (std::size_t i = 0; i < vector->segments.size(); ++i) differ += vector->segments[i] != scalar->segments[i];
     EXPECT_EQ(differ, 0u) << "segments that differ at " << t.bound << " mm" << t.what;
+    // The encoder's own measure (pack's: not by decoding, only the decoded sums kept) in the same bits.
+    o.check_by_decoding = false;
+    o.keep_decoded = false;
+    auto vector_own = dct_scheme().encode(cs, o);
+    detail::dct::set_vector_loops(false);
+    auto scalar_own = dct_scheme().encode(cs, o);
+    detail::dct::set_vector_loops(true);
+    ASSERT_TRUE(vector_own.ok() && scalar_own.ok());
+    EXPECT_EQ(vector_own->segments, vector->segments);
+    auto bits = [](const std::vector<double>& v) {
+      std::vector<std::uint64_t> b(v.size());
+      std::memcpy(b.data(), v.data(), v.size() * sizeof(double));
+      return b;
+    };
+    EXPECT_EQ(bits(vector_own->max_abs_error), bits(scalar_own->max_abs_error)) << t.bound << " mm" << t.what;
+    EXPECT_EQ(bits(vector_own->error_rate), bits(scalar_own->error_rate)) << t.bound << " mm" << t.what;
+    EXPECT_EQ(bits(vector_own->decoded_channel_sums), bits(scalar_own->decoded_channel_sums)) << t.bound << " mm" << t.what;
+    // And the same measure as by decoding, up to the order of the sums.
+    ASSERT_EQ(vector_own->error_rate.size(), vector->error_rate.size());
+    for (std::size_t c = 0; c < vector->error_rate.size(); ++c) {
+      EXPECT_EQ(vector_own->max_abs_error[c], vector->max_abs_error[c]) << "channel " << c;
+      EXPECT_NEAR(vector_own->error_rate[c], vector->error_rate[c], 1e-12 * vector->error_rate[c]) << "channel " << c;
+    }
   }
 }
 

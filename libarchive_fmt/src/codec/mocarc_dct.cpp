@@ -796,6 +796,86 @@ std::size_t find_corrections_from(const double* x, const double* rc, const std::
   }
   return find_corrections_from(x, rc, valid, i, n, bound, out, m);
 }
+// A segment's measure (SegmentStats) over its n samples x against the decoder's values rc, the weights of
+// frames from f0 on the given axis. Sample i adds to sum i mod 4 of the rate and of the weighted values, and the
+// four sums are added pairwise at the end, so that the AVX2 loop below gives the same bits as this one (an
+// interleaving, not a per-sample order: the sums are measures, compared within 1e-9 by verify, spec/FORMAT.md §8.2).
+struct StatSums {
+  double max_abs_error = 0;
+  double rate[4] = {0, 0, 0, 0}, weighted[4] = {0, 0, 0, 0};
+  std::size_t rate_count = 0;
+};
+void stats_from(const double* x, const double* rc, const std::uint8_t* valid, std::size_t i, std::size_t n,
+                std::uint64_t k0, StatSums& s) {
+  for (; i < n; ++i) {
+    if (!valid[i]) continue;
+    const double xi = x[i], e = std::fabs(rc[i] - xi);
+    s.max_abs_error = std::max(s.max_abs_error, std::isfinite(e) ? e : INFINITY);
+    s.weighted[i & 3] += decoded_sum_weight(k0 + 3 * i) * rc[i];
+    if (xi == 0) continue;
+    s.rate[i & 3] += e / std::fabs(xi);
+    ++s.rate_count;
+  }
+}
+// The same four samples at a time: a lane not counted adds +0, which leaves its sum as it is (a sum that starts at
+// +0 is never -0). The weights' (k mod 2^16) * 40503 mod 2^16 in 32-bit lanes, exact as doubles. The division of
+// every sample by |x| went at the speed of one scalar division; encode 0.1 mm: bench/README.md, eighteenth session.
+[[gnu::target("avx2")]] void stats_avx2(const double* x, const double* rc, const std::uint8_t* valid, std::size_t n,
+                                        std::uint64_t k0, StatSums& s) {
+  const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff)),
+                big = _mm256_set1_pd(std::numeric_limits<double>::max()), inf = _mm256_set1_pd(INFINITY),
+                zero_d = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), scale = _mm256_set1_pd(1.0 / 65536.0);
+  const __m256i zero = _mm256_setzero_si256();
+  const __m128i mult = _mm_set1_epi32(40503), low16 = _mm_set1_epi32(0xffff), step = _mm_set1_epi32(12);
+  const auto k = static_cast<std::uint32_t>(k0);
+  __m128i kv = _mm_setr_epi32(static_cast<int>(k), static_cast<int>(k + 3), static_cast<int>(k + 6), static_cast<int>(k + 9));
+  __m256d vmax = zero_d, vrate = zero_d, vw = zero_d;
+  __m256i vcount = zero;
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4, kv = _mm_add_epi32(kv, step)) {
+    std::uint32_t vb;
+    std::memcpy(&vb, valid + i, 4);
+    const __m256d is_valid =
+        _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(static_cast<int>(vb))), zero));
+    const __m256d xv = _mm256_loadu_pd(x + i), rv = _mm256_loadu_pd(rc + i);
+    const __m256d e = _mm256_and_pd(_mm256_sub_pd(rv, xv), abs_mask);
+    const __m256d e_max = _mm256_blendv_pd(inf, e, _mm256_cmp_pd(e, big, _CMP_LE_OQ));  // a NaN counts as infinite
+    vmax = _mm256_max_pd(vmax, _mm256_and_pd(e_max, is_valid));
+    const __m128i wi = _mm_and_si128(_mm_mullo_epi32(_mm_and_si128(kv, low16), mult), low16);
+    const __m256d w = _mm256_add_pd(one, _mm256_mul_pd(_mm256_cvtepi32_pd(wi), scale));
+    vw = _mm256_add_pd(vw, _mm256_and_pd(_mm256_mul_pd(w, rv), is_valid));
+    const __m256d rated = _mm256_and_pd(is_valid, _mm256_cmp_pd(xv, zero_d, _CMP_NEQ_UQ));
+    vrate = _mm256_add_pd(vrate, _mm256_and_pd(_mm256_div_pd(e, _mm256_and_pd(xv, abs_mask)), rated));
+    vcount = _mm256_sub_epi64(vcount, _mm256_castpd_si256(rated));
+  }
+  alignas(32) double m[4];
+  alignas(32) std::int64_t c[4];
+  _mm256_store_pd(m, vmax);
+  _mm256_storeu_pd(s.rate, vrate);  // the sums start at 0: this loop is first
+  _mm256_storeu_pd(s.weighted, vw);
+  _mm256_store_si256(reinterpret_cast<__m256i*>(c), vcount);
+  s.max_abs_error = std::max({s.max_abs_error, m[0], m[1], m[2], m[3]});
+  s.rate_count += static_cast<std::size_t>(c[0] + c[1] + c[2] + c[3]);
+  // GCC put no vzeroupper before this call (not inlined): the SSE code after it then ran with the upper halves
+  // dirty, and the encoder's per-depth loop went 11 % slower (encode 0.1 mm 93.8 -> 83.2 MB/s).
+  _mm256_zeroupper();
+  stats_from(x, rc, valid, i, n, k0, s);
+}
+SegmentStats segment_stats(std::span<const double> x, std::span<const double> rc, std::span<const std::uint8_t> valid,
+                           std::size_t n, std::uint64_t k0) {
+  StatSums s;
+  if (have_avx2())
+    stats_avx2(x.data(), rc.data(), valid.data(), n, k0, s);
+  else
+    stats_from(x.data(), rc.data(), valid.data(), 0, n, k0, s);
+  SegmentStats st;
+  st.max_abs_error = s.max_abs_error;
+  st.rate_sum = (s.rate[0] + s.rate[1]) + (s.rate[2] + s.rate[3]);
+  st.rate_count = s.rate_count;
+  st.weighted_sum = (s.weighted[0] + s.weighted[1]) + (s.weighted[2] + s.weighted[3]);
+  return st;
+}
+
 // The corrections of a segment of n frames into `corrections` (spec §8).
 void find_corrections(std::span<const double> x, std::span<const double> rc, std::span<const std::uint8_t> valid,
                       std::size_t n, double bound, std::vector<Correction>& corrections) {
@@ -892,20 +972,8 @@ std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std
   references = {s.reference, s.reference2};
   if (!decoded.empty() || stats) add_corrections(s, segment_bound(base_bound, s.bound_shift), n, rec);
   if (!decoded.empty()) std::copy(rec.begin(), rec.begin() + static_cast<std::ptrdiff_t>(n), decoded.begin());
-  if (stats) {
-    // As measure_errors and fixity's decoded sums do, on this block's samples.
-    SegmentStats st;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!valid[i]) continue;
-      const double xi = x[i], e = std::fabs(rec[i] - xi);
-      st.max_abs_error = std::max(st.max_abs_error, std::isfinite(e) ? e : INFINITY);
-      st.weighted_sum += decoded_sum_weight(3 * static_cast<std::uint64_t>(f0 + i) + axis) * rec[i];
-      if (xi == 0) continue;
-      st.rate_sum += e / std::fabs(xi);
-      ++st.rate_count;
-    }
-    *stats = st;
-  }
+  // As measure_errors and fixity's decoded sums do, on this block's samples.
+  if (stats) *stats = segment_stats(x, rec, valid, n, 3 * static_cast<std::uint64_t>(f0) + axis);
   return static_cast<std::size_t>(std::count_if(q.begin(), q.end(), [](std::int64_t v) { return v != 0; }));
 }
 
