@@ -600,6 +600,61 @@ constexpr std::size_t kSecondCosted = 2;       // of the fitted, those of smalle
 // 39 bits gave 570234 and 570196 codec bytes at 0.5 mm against 570168 (before the correction models were inherited).
 constexpr std::int64_t kSecondMinGain = 60000;  // fixed point, 1/1024 bit (kFixedBitsScale)
 
+// Sums over k in [lo, hi) of b[k]^2 and b[k] t[k] (b integers, t doubles) in four interleaved partial sums, sample k
+// in sum (k - lo) mod 4 and the four added pairwise: a quarter of the chain of dependent additions of one sum (the
+// second-reference search's least-squares fits, 14 % of the encoder's per-depth loop at 0.1 mm, ran at one addition's
+// latency per coefficient). The results differ from one running sum in their last bits only.
+struct Lanes4 {
+  double b2[4] = {0, 0, 0, 0}, bt4[4] = {0, 0, 0, 0};
+  double bb() const { return (b2[0] + b2[1]) + (b2[2] + b2[3]); }
+  double bt() const { return (bt4[0] + bt4[1]) + (bt4[2] + bt4[3]); }
+};
+Lanes4 lane_sums(const std::int64_t* b, const double* t, std::size_t lo, std::size_t hi) {
+  double b0 = 0, b1 = 0, b2 = 0, b3 = 0, t0 = 0, t1 = 0, t2 = 0, t3 = 0;  // in registers (an indexed array was not)
+  std::size_t k = lo;
+  for (; k + 4 <= hi; k += 4) {
+    const double v0 = static_cast<double>(b[k]), v1 = static_cast<double>(b[k + 1]), v2 = static_cast<double>(b[k + 2]),
+                 v3 = static_cast<double>(b[k + 3]);
+    b0 += v0 * v0;
+    b1 += v1 * v1;
+    b2 += v2 * v2;
+    b3 += v3 * v3;
+    t0 += v0 * t[k];
+    t1 += v1 * t[k + 1];
+    t2 += v2 * t[k + 2];
+    t3 += v3 * t[k + 3];
+  }
+  auto add = [&](double& bs, double& ts) {
+    const double v = static_cast<double>(b[k]);
+    bs += v * v;
+    ts += v * t[k];
+    ++k;
+  };
+  if (k < hi) add(b0, t0);
+  if (k < hi) add(b1, t1);
+  if (k < hi) add(b2, t2);
+  Lanes4 s;
+  s.b2[0] = b0, s.b2[1] = b1, s.b2[2] = b2, s.b2[3] = b3;
+  s.bt4[0] = t0, s.bt4[1] = t1, s.bt4[2] = t2, s.bt4[3] = t3;
+  return s;
+}
+// The sum over k in [lo, hi) of a[k] b[k], interleaved the same way.
+double lane_cross(const std::int64_t* a, const std::int64_t* b, std::size_t lo, std::size_t hi) {
+  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+  std::size_t k = lo;
+  auto ab = [&](std::size_t i) { return static_cast<double>(a[i]) * static_cast<double>(b[i]); };
+  for (; k + 4 <= hi; k += 4) {
+    s0 += ab(k);
+    s1 += ab(k + 1);
+    s2 += ab(k + 2);
+    s3 += ab(k + 3);
+  }
+  if (k < hi) s0 += ab(k++);
+  if (k < hi) s1 += ab(k++);
+  if (k < hi) s2 += ab(k);
+  return (s0 + s1) + (s2 + s3);
+}
+
 // The second reference of segment j, predicted from q_a with weight wa, among `cands` (channel r, its final
 // coefficients): ranked by how much of j's residual after the first reference alone their coefficients explain
 // (least squares over 1 <= k < kSecondRankLength; the DC is left to the cost), the best kSecondRanked and those of
@@ -633,12 +688,8 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
   std::vector<std::pair<double, std::size_t>> ranked;
   for (std::size_t i = 0; i < cands.size(); ++i) {
     const std::span<const std::int64_t> qb = cands[i].second;
-    double cross = 0, norm = 0;
-    for (std::size_t k = 1; k < std::min(R, qb.size()); ++k) {
-      const double b = static_cast<double>(qb[k]);
-      cross += e[k] * b;
-      norm += b * b;
-    }
+    const Lanes4 f = lane_sums(qb.data(), e.data(), 1, std::min(R, qb.size()));
+    const double cross = f.bt(), norm = f.bb();
     if (norm > 0) ranked.emplace_back(-cross * cross / norm, i);
   }
   if (ranked.empty()) return none;
@@ -667,12 +718,8 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
   const bool qa_narrow = qa_wide == 0;
   // The joint fit's terms that do not depend on the candidate, over k >= 1: q_a^2 and q_a t up to K_a (every
   // candidate's span Mb reaches K_a, and q_a is 0 beyond), t^2 up to Mb from j's suffix energies.
-  double saa = 0, sat = 0;
-  for (std::size_t k = 1; k < std::min(M, qa.size()); ++k) {
-    const double a = static_cast<double>(qa[k]);
-    saa += a * a;
-    sat += a * t[k];
-  }
+  const Lanes4 fa = lane_sums(qa.data(), t.data(), 1, std::min(M, qa.size()));
+  const double saa = fa.bb(), sat = fa.bt();
   const double inv_step2 = inv_step * inv_step;
   auto stt = [&](std::size_t Mb) { return Mb <= 1 ? 0.0 : (j.tail[1] - j.tail[Mb]) * inv_step2; };
   struct Fit {
@@ -687,18 +734,8 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
     // Both references over Mb = max(K_a, K_b) coefficients (beyond, the residual is the same with one or two).
     const std::size_t Mb = std::min(M, std::max(qa.size(), qb.size())), Kb = std::min(Mb, qb.size());
     const std::size_t Ka = std::min(Kb, qa.size());
-    double sab = 0, sbb = 0, sbt = 0;
-    for (std::size_t k = 1; k < Ka; ++k) {
-      const double b = static_cast<double>(qb[k]);
-      sab += static_cast<double>(qa[k]) * b;
-      sbb += b * b;
-      sbt += b * t[k];
-    }
-    for (std::size_t k = std::max<std::size_t>(Ka, 1); k < Kb; ++k) {
-      const double b = static_cast<double>(qb[k]);
-      sbb += b * b;
-      sbt += b * t[k];
-    }
+    Lanes4 fb = lane_sums(qb.data(), t.data(), 1, Kb);
+    const double sab = lane_cross(qa.data(), qb.data(), 1, Ka), sbb = fb.bb(), sbt = fb.bt();
     const double det = saa * sbb - sab * sab;
     if (!(det > 1e-9 * saa * sbb)) continue;
     const double alpha = (sat * sbb - sbt * sab) / det, beta = (sbt * saa - sat * sab) / det;
