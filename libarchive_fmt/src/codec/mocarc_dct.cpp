@@ -638,21 +638,30 @@ Lanes4 lane_sums(const std::int64_t* b, const double* t, std::size_t lo, std::si
   s.bt4[0] = t0, s.bt4[1] = t1, s.bt4[2] = t2, s.bt4[3] = t3;
   return s;
 }
-// The sum over k in [lo, hi) of a[k] b[k], interleaved the same way.
-double lane_cross(const std::int64_t* a, const std::int64_t* b, std::size_t lo, std::size_t hi) {
-  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+// The same sums of b[k]^2 and b[k] t[k], and of a[k] b[k] (a as doubles: a zero beyond its support adds +-0,
+// which changes no sum), interleaved the same way: one conversion of each b[k] for the three.
+struct Fit3 {
+  double ab, bb, bt;
+};
+Fit3 lane_fit(const double* a, const std::int64_t* b, const double* t, std::size_t lo, std::size_t hi) {
+  double a0 = 0, a1 = 0, a2 = 0, a3 = 0, b0 = 0, b1 = 0, b2 = 0, b3 = 0, t0 = 0, t1 = 0, t2 = 0, t3 = 0;
   std::size_t k = lo;
-  auto ab = [&](std::size_t i) { return static_cast<double>(a[i]) * static_cast<double>(b[i]); };
+  auto add = [&](double& as, double& bs, double& ts, std::size_t i) {
+    const double v = static_cast<double>(b[i]);
+    as += a[i] * v;
+    bs += v * v;
+    ts += v * t[i];
+  };
   for (; k + 4 <= hi; k += 4) {
-    s0 += ab(k);
-    s1 += ab(k + 1);
-    s2 += ab(k + 2);
-    s3 += ab(k + 3);
+    add(a0, b0, t0, k);
+    add(a1, b1, t1, k + 1);
+    add(a2, b2, t2, k + 2);
+    add(a3, b3, t3, k + 3);
   }
-  if (k < hi) s0 += ab(k++);
-  if (k < hi) s1 += ab(k++);
-  if (k < hi) s2 += ab(k);
-  return (s0 + s1) + (s2 + s3);
+  if (k < hi) add(a0, b0, t0, k++);
+  if (k < hi) add(a1, b1, t1, k++);
+  if (k < hi) add(a2, b2, t2, k);
+  return {(a0 + a1) + (a2 + a3), (b0 + b1) + (b2 + b3), (t0 + t1) + (t2 + t3)};
 }
 
 // The second reference of segment j, predicted from q_a with weight wa, among `cands` (channel r, its final
@@ -718,6 +727,9 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
   const bool qa_narrow = qa_wide == 0;
   // The joint fit's terms that do not depend on the candidate, over k >= 1: q_a^2 and q_a t up to K_a (every
   // candidate's span Mb reaches K_a, and q_a is 0 beyond), t^2 up to Mb from j's suffix energies.
+  thread_local std::vector<double> qa_d;  // qa_pad as doubles
+  qa_d.resize(M);
+  for (std::size_t k = 0; k < M; ++k) qa_d[k] = static_cast<double>(qa_pad[k]);
   const Lanes4 fa = lane_sums(qa.data(), t.data(), 1, std::min(M, qa.size()));
   const double saa = fa.bb(), sat = fa.bt();
   const double inv_step2 = inv_step * inv_step;
@@ -733,9 +745,7 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
     const std::span<const std::int64_t> qb = cands[ranked[i].second].second;
     // Both references over Mb = max(K_a, K_b) coefficients (beyond, the residual is the same with one or two).
     const std::size_t Mb = std::min(M, std::max(qa.size(), qb.size())), Kb = std::min(Mb, qb.size());
-    const std::size_t Ka = std::min(Kb, qa.size());
-    Lanes4 fb = lane_sums(qb.data(), t.data(), 1, Kb);
-    const double sab = lane_cross(qa.data(), qb.data(), 1, Ka), sbb = fb.bb(), sbt = fb.bt();
+    const auto [sab, sbb, sbt] = lane_fit(qa_d.data(), qb.data(), t.data(), 1, Kb);
     const double det = saa * sbb - sab * sab;
     if (!(det > 1e-9 * saa * sbb)) continue;
     const double alpha = (sat * sbb - sbt * sab) / det, beta = (sbt * saa - sat * sab) / det;
