@@ -714,7 +714,7 @@ SecondReference choose_second_reference(const SegmentDraft& j, std::span<const s
   // those of e below k.
   auto bits_of = [&](double v, std::size_t k) {
     const double mag = std::min(std::fabs(v) + (k == 0 ? 0.5 : 0.5 - kResidualDeadzone), 4.0e18);
-    return static_cast<std::int64_t>(coefficient_bits_fixed(static_cast<std::uint64_t>(mag), fixed));
+    return static_cast<std::int64_t>(coefficient_bits_fixed(static_cast<std::uint64_t>(static_cast<std::int64_t>(mag)), fixed));
   };
   single.resize(M + 1);
   single[0] = 0;
