@@ -9,7 +9,7 @@ target_include_directories(archive_fmt
 target_link_libraries(archive_fmt
   PRIVATE mocarc_warnings mocarc_deps)
 target_compile_definitions(archive_fmt PRIVATE MOCARC_VERSION="${PROJECT_VERSION}" ${HDF5_DEFINITIONS})
-target_compile_options(archive_fmt PRIVATE $<$<CONFIG:Release>:-falign-loops=32 -falign-functions=64> -g)
+target_compile_options(archive_fmt PRIVATE $<$<CONFIG:Release>:-falign-loops=32 -falign-functions=64> -g -ffp-contract=off)
 
 # FFTW wisdom for mocarc-dct's even transform lengths, made at build time by the FFTW the library links and
 # embedded in it (libarchive_fmt/gen/make_fftw_wisdom.cpp): planning cost 1-7 ms per length and direction.

@@ -19,6 +19,7 @@
 #include "codec/schemes.hpp"
 #include "mocarc/codec.hpp"
 #include "mocarc/recording_io.hpp"
+#include "mocarc/sha256.hpp"
 #include "test_support.hpp"
 
 namespace mocarc {
@@ -493,6 +494,31 @@ TEST(MocarcDct, VectorLoopsMakeTheScalarBytes) {
       EXPECT_EQ(vector_own->max_abs_error[c], vector->max_abs_error[c]) << "channel " << c;
       EXPECT_NEAR(vector_own->error_rate[c], vector->error_rate[c], 1e-12 * vector->error_rate[c]) << "channel " << c;
     }
+  }
+}
+
+// The encoder's bytes on a real recording, pinned: whatever machine or build runs this (the x86-64 and x86-64-v3
+// copies of the hot functions, codec/clones.hpp; with or without AVX2; any -march) must write these. A deliberate
+// change of the encoder's choices changes them: re-pin with the hashes this prints, and say so in the commit.
+TEST(MocarcDct, EncoderBytesArePinned) {
+  auto rec = read_recording((std::filesystem::path(MOCARC_SOURCE_DIR) / "samples" / "cmu_85_02_dance.c3d").string());
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  const ChannelSet cs = channels_from_recording(*rec);
+  const std::pair<double, const char*> pins[] = {{0.1, "cb5b7b38e8239505a5f91bb1ab845474462733afa06ee545592118d09b087db4"},
+                                                {0.5, "8bdc4fa3d30db78939168fb6d588b132f40d15d05177bec8a24a0ba2d2ab2a95"},
+                                                {1.0, "0a589342c0092f1ccfc3813d90609e71814bcd4a3027584230f8f39c906c65ee"}};
+  for (const auto& [bound, pin] : pins) {
+    EncodeOptions o;
+    o.target.value = bound;
+    auto enc = dct_scheme().encode(cs, o);
+    ASSERT_TRUE(enc.ok()) << enc.error().message;
+    std::vector<std::uint8_t> all;
+    for (const auto& seg : enc->segments) {
+      const auto size = static_cast<std::uint32_t>(seg.size());
+      for (int i = 0; i < 4; ++i) all.push_back(static_cast<std::uint8_t>(size >> (8 * i)));
+      all.insert(all.end(), seg.begin(), seg.end());
+    }
+    EXPECT_EQ(sha256_hex(all), pin) << bound << " mm: " << all.size() << " bytes";
   }
 }
 

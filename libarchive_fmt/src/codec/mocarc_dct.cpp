@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/clones.hpp"
 #include "codec/parallel.hpp"
 #include "codec/schemes.hpp"
 #include "mocarc/sha256.hpp"
@@ -221,7 +222,7 @@ inline void add_block_sums(std::span<const double> coef, std::span<const std::in
 // first cutoff whose bits alone reach the best estimate (the values above it are never visited).
 // With a limit, the search also stops where the bits reach it: the result is the same whenever its estimate is
 // below the limit (the true best lies before any cutoff whose bits alone reach the limit), else {L, limit}.
-Cutoff choose_cutoff(const Spectrum& sp, std::size_t L, double step, double bound, std::size_t n, std::size_t N,
+MOCARC_CLONES Cutoff choose_cutoff(const Spectrum& sp, std::size_t L, double step, double bound, std::size_t n, std::size_t N,
                      double limit = std::numeric_limits<double>::infinity()) {
   const auto& table = coefficient_bits_table();
   Cutoff best{L, limit};
@@ -277,7 +278,7 @@ std::int64_t quantize(double v, bool dc, double deadzone = kDeadzone) {
   for (; k < n; ++k) q[k] = quantize(v[k] * inv_step, false, deadzone);
   return _mm256_movemask_pd(big) == 0;
 }
-void quantize_all(std::span<const double> v, double inv_step, std::span<std::int64_t> q, double deadzone = kDeadzone) {
+MOCARC_CLONES void quantize_all(std::span<const double> v, double inv_step, std::span<std::int64_t> q, double deadzone = kDeadzone) {
   const std::size_t N = v.size();
   if (N == 0) return;
   q[0] = quantize(v[0] * inv_step, true);
@@ -287,7 +288,7 @@ void quantize_all(std::span<const double> v, double inv_step, std::span<std::int
 
 // Fills gaps by linear interpolation between valid neighbours (constant before the first / after the last):
 // a smooth fill keeps the DCT spectrum compact; the decoder's values there are discarded (spec §8).
-void fill_gaps(std::span<double> x, std::span<const std::uint8_t> valid) {
+MOCARC_CLONES void fill_gaps(std::span<double> x, std::span<const std::uint8_t> valid) {
   const std::size_t n = x.size();
   std::size_t prev = n;  // index of the last valid sample, n = none yet
   for (std::size_t i = 0; i < n; ++i) {
@@ -313,7 +314,7 @@ void fill_gaps(std::span<double> x, std::span<const std::uint8_t> valid) {
 // one process with a switch (nine dance files, best of eight): encode 105.1 -> 106.3 and 102.0 -> 104.3 MB/s at
 // 0.5 mm, 130.8 -> 133.7 and 88.3 -> 88.4 at 1.0 mm, 67.1 -> 67.7 at 0.1 mm; the same codec bytes (the sums differ
 // in their last bits only).
-void suffix_energies(const double* v, std::size_t n, double end, double* tail) {
+MOCARC_CLONES void suffix_energies(const double* v, std::size_t n, double end, double* tail) {
   double t = end;
   std::size_t k = n;
   for (; k >= 4; k -= 4) {
@@ -350,7 +351,7 @@ struct SegmentDraft {
 // Drafts the direct coding of x (gaps filled, n values) over one block; x is extended to N values on the way.
 // The draft keeps no copy of the samples (encode_segment reads the channel's own): a block's drafts of every
 // channel of an axis are alive at once (choose_references), 16 KB less each at 2048 frames.
-void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, double bound, double step,
+MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, double bound, double step,
                    SegmentDraft& d) {
   const std::size_t n = x.size(), N = transform_length(n);
   d.reference = kNoReference;
@@ -384,7 +385,7 @@ void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, 
 // y_tail), j's own spectrum above (pred = 0 there).
 // The shared body: pred(k) gives pred[k] as a double for k < Kr.
 template <class Pred>
-Spectrum residual_of(const SegmentDraft& j, std::size_t Kr, Pred pred, std::vector<double>& y, std::vector<std::int64_t>& dq,
+MOCARC_CLONES Spectrum residual_of(const SegmentDraft& j, std::size_t Kr, Pred pred, std::vector<double>& y, std::vector<std::int64_t>& dq,
                      std::vector<double>& y_tail) {
   y.resize(Kr);
   dq.resize(Kr);
@@ -414,7 +415,7 @@ Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, un
 // Estimated bits of segment j predicted from `ref` with weight w, trying cutoffs up to max(K_ref, j's direct
 // cutoff) only (beyond both the residual is j's own spectrum, which the direct coding found not worth coding).
 // Infinity if they are not below `limit` (a prediction that does not beat the limit is of no use to the caller).
-double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned weight, std::size_t n, double limit) {
+MOCARC_CLONES double predicted_bits(const SegmentDraft& j, const SegmentDraft& ref, unsigned weight, std::size_t n, double limit) {
   thread_local std::vector<double> y, y_tail;
   thread_local std::vector<std::int64_t> dq;
   const std::size_t N = j.coef.size();
@@ -442,7 +443,7 @@ constexpr unsigned kOtherWeights[] = {8, 12, 14, 18};  // w / 16, besides w = 16
 // each channel either coded directly or predicted from another, without cycles and chains longer than the limit.
 // The gains are estimated against the reference's direct coding (its final coefficients may differ slightly).
 // Only the channels `chans` (all of one axis) are drafted and considered.
-void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size_t> chans, std::size_t n, unsigned threads) {
+MOCARC_CLONES void choose_references(std::span<SegmentDraft> drafts, std::span<const std::size_t> chans, std::size_t n, unsigned threads) {
   struct Edge {
     double gain;
     std::size_t j, r;
@@ -609,7 +610,7 @@ struct Lanes4 {
   double bb() const { return (b2[0] + b2[1]) + (b2[2] + b2[3]); }
   double bt() const { return (bt4[0] + bt4[1]) + (bt4[2] + bt4[3]); }
 };
-Lanes4 lane_sums(const std::int64_t* b, const double* t, std::size_t lo, std::size_t hi) {
+MOCARC_CLONES Lanes4 lane_sums(const std::int64_t* b, const double* t, std::size_t lo, std::size_t hi) {
   double b0 = 0, b1 = 0, b2 = 0, b3 = 0, t0 = 0, t1 = 0, t2 = 0, t3 = 0;  // in registers (an indexed array was not)
   std::size_t k = lo;
   for (; k + 4 <= hi; k += 4) {
@@ -670,7 +671,7 @@ Fit3 lane_fit(const double* a, const std::int64_t* b, const double* t, std::size
 // `likely` (j's pre-selection) given both weights by a joint least-squares fit, the kSecondCosted of them that
 // leave the least residual energy costed like the reference ranking (fixed-point bits of the quantized residual);
 // the best is kept if it gains more than kSecondMinGain over the first reference alone.
-SecondReference choose_second_reference(const SegmentDraft& j, std::span<const std::int64_t> qa, unsigned wa,
+MOCARC_CLONES SecondReference choose_second_reference(const SegmentDraft& j, std::span<const std::int64_t> qa, unsigned wa,
                                         std::span<const std::pair<std::size_t, std::span<const std::int64_t>>> cands,
                                         std::span<const std::size_t> likely) {
   SecondReference none;
@@ -924,7 +925,7 @@ SegmentStats segment_stats(std::span<const double> x, std::span<const double> rc
 }
 
 // The corrections of a segment of n frames into `corrections` (spec §8).
-void find_corrections(std::span<const double> x, std::span<const double> rc, std::span<const std::uint8_t> valid,
+MOCARC_CLONES void find_corrections(std::span<const double> x, std::span<const double> rc, std::span<const std::uint8_t> valid,
                       std::size_t n, double bound, std::vector<Correction>& corrections) {
   thread_local std::vector<Correction> found;
   if (found.size() < n) found.resize(n);
@@ -939,7 +940,7 @@ void find_corrections(std::span<const double> x, std::span<const double> rc, std
 // kept (the study's count; corrections are not coefficients). What the decoder makes of the segment (the same
 // reconstruct() and add_corrections() on the same symbols) goes to `decoded` if it is not empty (n values),
 // and is measured into `stats` if it is not null (frames from f0, axis for the weights).
-std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std::span<const std::uint8_t> valid,
+MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std::span<const std::uint8_t> valid,
                            std::span<const std::int64_t> ref, const SecondReference& second,
                            std::span<const std::int64_t> ref2, unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
                            std::vector<std::int64_t>& q, std::span<double> decoded, SegmentStats* stats,
@@ -1042,7 +1043,7 @@ class MocarcDct final : public Scheme {
  private:
   // Encodes block b of the channels of one axis (c % 3 == axis): drafts, references (spec §3.1: a reference
   // has the same axis, so the axes of a block are independent), segments.
-  void encode_block(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
+  MOCARC_CLONES void encode_block(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
                     std::span<const ChannelPlan> plans, EncodedSet& set, std::vector<std::size_t>& kept,
                     std::vector<SegmentStats>& stats, unsigned threads) const {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames), n = f1 - f0;

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/clones.hpp"
 #include "codec/mocarc_dct_init.hpp"
 #include "codec/mocarc_dct_rc.hpp"
 
@@ -248,7 +249,7 @@ struct DirectBitCounter {
 }  // namespace
 
 
-void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out, const CorrectionModels* init,
+MOCARC_CLONES void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out, const CorrectionModels* init,
                    CorrectionModels* final_models) {
   // spec §3: the header byte, bound_shift and step_code unless they are 0 and the default, the reference channel
   // (LEB128) and, when its weight has no code, the weight byte.
@@ -335,7 +336,7 @@ struct ContextsV8 {
 // it calls is inlined), so that its range and code stay in registers: held in memory, every decision waited for
 // a store and a reload on its dependency chain.
 template <class Ctx, class M, class Decoder>
-Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m) {
+MOCARC_CLONES Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& m) {
   std::uint64_t v = 0;
   const std::size_t N = transform_length(n);
   if (!get_gamma(rc, m.count, v) || v - 1 > N)
@@ -598,7 +599,7 @@ namespace {
 }
 }  // namespace
 
-Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
+MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
                             std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
   q.assign(s.coefficients.begin(), s.coefficients.end());
   if (s.reference == kNoReference) return {};
@@ -630,7 +631,7 @@ Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_
   return {};
 }
 
-Status resolve_segment(std::span<ResolvedSegment> segs, const std::function<Result<std::span<const std::uint8_t>>(std::size_t)>& bytes,
+MOCARC_CLONES Status resolve_segment(std::span<ResolvedSegment> segs, const std::function<Result<std::span<const std::uint8_t>>(std::size_t)>& bytes,
                        std::size_t c, std::size_t n, std::int64_t version, std::size_t links,
                        const std::function<Error(std::size_t, const std::string&)>& error) {
   ResolvedSegment& p = segs[c];
@@ -708,7 +709,7 @@ Status read_block_segments(const std::function<std::span<const std::uint8_t>(std
   return {};
 }
 
-void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, double base_bound, std::size_t n,
+MOCARC_CLONES void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, double base_bound, std::size_t n,
                  std::span<double> out) {
   // spec §7: x = IDCT(q * step) + (2 * bound) * c, every product and sum in IEEE double.
   const double bound = segment_bound(base_bound, s.bound_shift);
@@ -722,7 +723,7 @@ void reconstruct(const SegmentSymbols& s, std::span<const std::int64_t> q, doubl
   add_corrections(s, bound, n, out);
 }
 
-void add_corrections(const SegmentSymbols& s, double bound, std::size_t n, std::span<double> out) {
+MOCARC_CLONES void add_corrections(const SegmentSymbols& s, double bound, std::size_t n, std::span<double> out) {
   const double corr_step = 2.0 * bound;
   for (const auto& [frame, v] : s.corrections)
     if (frame < n) out[frame] += corr_step * static_cast<double>(v);

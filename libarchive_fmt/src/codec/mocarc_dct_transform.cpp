@@ -14,6 +14,7 @@
 
 #include "codec/mocarc_dct_format.hpp"
 #include "codec/mocarc_dct_plan.hpp"
+#include "codec/clones.hpp"
 
 namespace mocarc::detail::dct {
 
@@ -141,7 +142,7 @@ thread_local AlignedArray<fftw_complex> t_cplx;
 
 }  // namespace
 
-void forward_dct(std::span<const double> x, std::span<double> coef) {
+MOCARC_CLONES void forward_dct(std::span<const double> x, std::span<double> coef) {
   const std::size_t n = x.size();
   if (n == 0) return;
   if (n % 2 == 0) {
@@ -206,7 +207,7 @@ namespace {
 
 }  // namespace
 
-void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<double> x) {
+MOCARC_CLONES void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<double> x) {
   const std::size_t n = x.size();
   if (n == 0) return;
   const std::size_t K = std::min(n_nonzero, n);  // coef[k] for k >= K are zero and need not be read
