@@ -3,8 +3,8 @@
 // CPU can run when it loads (GCC's target_clones: an ifunc resolved once). The copies compute the same values:
 // the library is built with -ffp-contract=off (libarchive_fmt/CMakeLists.txt), so the v3 copy fuses no
 // multiplication into an addition, and both write the same bytes (bench/README.md, eighteenth session: the 27
-// archives' payloads hash the same). Left out where target_clones is not available (clang before 16 rejects it on
-// templates, other architectures have no such levels) or with -DMOCARC_NO_CLONES: then one baseline copy.
+// archives' payloads hash the same). Left out where target_clones is not available (Debian 12's clang 14 rejects it
+// on templates; other architectures have no such levels) or with -DMOCARC_NO_CLONES: then one baseline copy.
 #pragma once
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(MOCARC_NO_CLONES)

@@ -605,12 +605,10 @@ constexpr std::int64_t kSecondMinGain = 60000;  // fixed point, 1/1024 bit (kFix
 // in sum (k - lo) mod 4 and the four added pairwise: a quarter of the chain of dependent additions of one sum (the
 // second-reference search's least-squares fits, 14 % of the encoder's per-depth loop at 0.1 mm, ran at one addition's
 // latency per coefficient). The results differ from one running sum in their last bits only.
-struct Lanes4 {
-  double b2[4] = {0, 0, 0, 0}, bt4[4] = {0, 0, 0, 0};
-  double bb() const { return (b2[0] + b2[1]) + (b2[2] + b2[3]); }
-  double bt() const { return (bt4[0] + bt4[1]) + (bt4[2] + bt4[3]); }
+struct Sums2 {
+  double bb, bt;
 };
-MOCARC_CLONES Lanes4 lane_sums(const std::int64_t* b, const double* t, std::size_t lo, std::size_t hi) {
+MOCARC_CLONES Sums2 lane_sums(const std::int64_t* b, const double* t, std::size_t lo, std::size_t hi) {
   double b0 = 0, b1 = 0, b2 = 0, b3 = 0, t0 = 0, t1 = 0, t2 = 0, t3 = 0;  // in registers (an indexed array was not)
   std::size_t k = lo;
   for (; k + 4 <= hi; k += 4) {
@@ -634,10 +632,7 @@ MOCARC_CLONES Lanes4 lane_sums(const std::int64_t* b, const double* t, std::size
   if (k < hi) add(b0, t0);
   if (k < hi) add(b1, t1);
   if (k < hi) add(b2, t2);
-  Lanes4 s;
-  s.b2[0] = b0, s.b2[1] = b1, s.b2[2] = b2, s.b2[3] = b3;
-  s.bt4[0] = t0, s.bt4[1] = t1, s.bt4[2] = t2, s.bt4[3] = t3;
-  return s;
+  return {(b0 + b1) + (b2 + b3), (t0 + t1) + (t2 + t3)};
 }
 // The same sums of b[k]^2 and b[k] t[k], and of a[k] b[k] (a as doubles: a zero beyond its support adds +-0,
 // which changes no sum), interleaved the same way: one conversion of each b[k] for the three.
@@ -698,8 +693,7 @@ MOCARC_CLONES SecondReference choose_second_reference(const SegmentDraft& j, std
   std::vector<std::pair<double, std::size_t>> ranked;
   for (std::size_t i = 0; i < cands.size(); ++i) {
     const std::span<const std::int64_t> qb = cands[i].second;
-    const Lanes4 f = lane_sums(qb.data(), e.data(), 1, std::min(R, qb.size()));
-    const double cross = f.bt(), norm = f.bb();
+    const auto [norm, cross] = lane_sums(qb.data(), e.data(), 1, std::min(R, qb.size()));
     if (norm > 0) ranked.emplace_back(-cross * cross / norm, i);
   }
   if (ranked.empty()) return none;
@@ -715,6 +709,7 @@ MOCARC_CLONES SecondReference choose_second_reference(const SegmentDraft& j, std
   // those of e below k.
   auto bits_of = [&](double v, std::size_t k) {
     const double mag = std::min(std::fabs(v) + (k == 0 ? 0.5 : 0.5 - kResidualDeadzone), 4.0e18);
+    // through int64 (mag <= 4e18 < 2^63): the baseline has no direct conversion to uint64, only a sequence for it
     return static_cast<std::int64_t>(coefficient_bits_fixed(static_cast<std::uint64_t>(static_cast<std::int64_t>(mag)), fixed));
   };
   single.resize(M + 1);
@@ -731,8 +726,7 @@ MOCARC_CLONES SecondReference choose_second_reference(const SegmentDraft& j, std
   thread_local std::vector<double> qa_d;  // qa_pad as doubles
   qa_d.resize(M);
   for (std::size_t k = 0; k < M; ++k) qa_d[k] = static_cast<double>(qa_pad[k]);
-  const Lanes4 fa = lane_sums(qa.data(), t.data(), 1, std::min(M, qa.size()));
-  const double saa = fa.bb(), sat = fa.bt();
+  const auto [saa, sat] = lane_sums(qa.data(), t.data(), 1, std::min(M, qa.size()));
   const double inv_step2 = inv_step * inv_step;
   auto stt = [&](std::size_t Mb) { return Mb <= 1 ? 0.0 : (j.tail[1] - j.tail[Mb]) * inv_step2; };
   struct Fit {
