@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Retrains mocarc-dct's initial probabilities (spec/CODEC-mocarc-dct.md Appendix A, version 8's) on the training
+# Retrains mocarc-dct's initial probabilities (spec/CODEC-mocarc-dct.md Appendix A, versions 8 and 9 share it) on the training
 # recordings and writes them into libarchive_fmt/src/codec/mocarc_dct_init.hpp (kInitProbsV8), the spec's
 # Appendix A and the reference decoder (spec/reference_decoder/mocarc_dct.py, INIT_PROBS_V8). The values are part
 # of the bitstream: run it only with a new bitstream version (or before one is released), then rebuild, regenerate
 # the goldens (tests/golden/make_golden.sh) and measure (mocarc_bench). (Versions 4 to 7's table, kInitProbs and
-# Appendix C, and version 3's stay as they were: archives of those versions use them.)
+# Appendix C, and version 3's stay as they were: archives of those versions use them. Versions 8 and 9 share this table:
+# a retrain must first give the new version a table of its own, leaving this one to the archives of 8 and 9.)
 #
 # Usage: bench/train_init.sh [build dir]   (default build; needs its mocarc_train_init)
 # Training set: choreonet/14, choreonet/ll_lb_06_2 and mocaprecovery/85_12 (three of the nine dance recordings of

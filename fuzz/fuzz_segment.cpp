@@ -1,8 +1,8 @@
 // libFuzzer target: the mocarc-dct segment parser and reconstruction (spec/CODEC-mocarc-dct.md §3-§7) on arbitrary
-// bytes, for bitstream versions 3 to 8 (scripts/fuzz.sh). The archive target rarely gets this far: the
+// bytes, for bitstream versions 3 to 9 (scripts/fuzz.sh). The archive target rarely gets this far: the
 // container's Fletcher32 rejects a mutated payload before any segment is parsed.
-// Input: byte 0 picks the version (3 + byte % 6) and one of four block lengths; the rest is the segment. A version 7
-// or 8 segment with a reference starts its correction models from its version's table (a stand-in of its
+// Input: byte 0 picks the version (3 + byte % 7) and one of four block lengths; the rest is the segment. A version
+// 7 to 9 segment with a reference starts its correction models from its version's table (a stand-in of its
 // reference's, spec §5.2).
 #include <cstddef>
 #include <cstdint>
@@ -15,8 +15,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace mocarc::detail::dct;
   if (size < 1) return 0;
   static constexpr std::size_t kLengths[4] = {240, 400, 450, 2048};  // the golden archives' blocks, and a full one
-  const std::int64_t version = 3 + data[0] % 6;
-  const std::size_t n = kLengths[(data[0] / 6) % 4];
+  const std::int64_t version = 3 + data[0] % 7;
+  const std::size_t n = kLengths[(data[0] / 7) % 4];
   const std::span<const std::uint8_t> segment(data + 1, size - 1);
   const auto table_of = []<class M>(M m) {
     m.reset();

@@ -12,8 +12,8 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 8  # spec §2: the codec parameter "version" mocarc writes
-VERSIONS = (3, 4, 5, 6, 7, 8)  # the versions this decoder reads (spec §9: versions 3 to 7's archives stay readable)
+VERSION = 9  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4, 5, 6, 7, 8, 9)  # the versions this decoder reads (spec §9: versions 3 to 8's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
@@ -38,7 +38,9 @@ TREE_ESCAPE_LENGTH = 8
 TREE_BAND_GROUPS = 8
 # spec §3.1
 WEIGHT_SHIFT = 4
-DEFAULT_STEP_CODE = 148  # spec §3 (version 6): the step code of a header byte without bit 7
+DEFAULT_STEP_CODE = 151  # spec §3 (version 9): the step code of a header byte without bit 7
+DEFAULT_STEP_CODE_V8 = 148  # versions 6 to 8
+DQ_NEXT_STATE = ((0, 2), (2, 0), (1, 3), (3, 1))  # spec §3.3: the next state after an even, odd coded value
 CODED_WEIGHTS = (None, 16, 8, 12, 14, 18)  # spec §3 (version 6): the weights of weight codes 1-5
 MAX_LEB128_BYTES = 5  # spec §3.1, §3.2: a LEB128 field has at most 5 bytes
 MAX_REFERENCE_DEPTH = 8
@@ -928,15 +930,16 @@ def _is_all_gap(data):
 
 
 def parse_header(data, version=VERSION):
-    """spec §3 (versions 6 and 7): the header's fields and where the body starts, or None for an all-gap block."""
+    """spec §3 (versions 6 to 9): the header's fields and where the body starts, or None for an all-gap block."""
     data = bytes(data)
     if _is_all_gap(data):
         return None
-    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE, "reference": None, "weight": 1 << WEIGHT_SHIFT,
-           "reference2": None, "weight2": 0}
+    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE if version >= 9 else DEFAULT_STEP_CODE_V8,
+           "reference": None, "weight": 1 << WEIGHT_SHIFT, "reference2": None, "weight2": 0}
     h, pos = data[0], 1
-    if h & (0x70 if version >= 7 else 0x78):
+    if h & (0x60 if version >= 9 else 0x70 if version >= 7 else 0x78):
         raise ValueError("reserved header bits are set")
+    seg["dependent"] = version >= 9 and bool(h & 0x10)                    # spec §3.3 (version 9)
     wc = h & 7
     if wc == 7:
         raise ValueError("weight code 7 is reserved")
@@ -1152,6 +1155,18 @@ def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
     if links + chain > MAX_REFERENCE_DEPTH:
         raise ValueError("chain of references is longer than %d" % MAX_REFERENCE_DEPTH)
     q = list(seg["d"])
+    if version >= 9:                                                      # spec §3.3: the values in half steps
+        state = 0
+        for k in range(len(q)):
+            d = q[k]
+            if k == 0 or not seg["dependent"]:
+                q[k] = 2 * d
+            else:
+                sgn = (d > 0) - (d < 0)
+                q[k] = 2 * d - sgn if state >= 2 else 2 * d       # quantizer 1 in states 2 and 3
+                state = DQ_NEXT_STATE[state][d & 1]
+            if abs(q[k]) >= MAX_MAGNITUDE:
+                raise ValueError("coefficient out of range")
     if resolved:
         qa = resolved[0][1]
         qb = resolved[1][1] if len(resolved) > 1 else []
@@ -1182,7 +1197,8 @@ def decode_segment(data, n, bound, fetch=None, channel=None, version=VERSION, ca
     step = seg_bound * 2.0 ** ((seg["step_code"] - STEP_CODE_BIAS) / 16.0)  # spec §3
     N = transform_length(n)
     coef = np.zeros(N)
-    coef[:len(q)] = np.array(q, dtype=np.float64) * step                 # spec §7
+    unit = step / 2.0 if version >= 9 else step                          # spec §7.2: version 9's q in half steps
+    coef[:len(q)] = np.array(q, dtype=np.float64) * unit                 # spec §7
     x = idct(coef)[:n]
     for frame, v in seg["corrections"]:
         x[frame] += 2.0 * seg_bound * v

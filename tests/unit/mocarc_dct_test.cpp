@@ -375,8 +375,8 @@ TEST(MocarcDct, BadReferencesAreErrors) {
   bad.segments[i][1] = static_cast<std::uint8_t>(j / nb);
   bad.segments[j][1] = static_cast<std::uint8_t>(i / nb);
   expect_damaged(bad, "cycle of two references");
-  // The reserved header bits and weight code 7 (spec §3).
-  for (const unsigned bit : {0x10u, 0x20u, 0x40u}) {
+  // The reserved header bits and weight code 7 (spec §3; bit 4 is version 9's dependent quantization).
+  for (const unsigned bit : {0x20u, 0x40u}) {
     bad = *enc;
     bad.segments[i][0] = static_cast<std::uint8_t>(bad.segments[i][0] | bit);
     expect_damaged(bad, "a reserved header bit");
@@ -504,9 +504,9 @@ TEST(MocarcDct, EncoderBytesArePinned) {
   auto rec = read_recording((std::filesystem::path(MOCARC_SOURCE_DIR) / "samples" / "cmu_85_02_dance.c3d").string());
   ASSERT_TRUE(rec.ok()) << rec.error().message;
   const ChannelSet cs = channels_from_recording(*rec);
-  const std::pair<double, const char*> pins[] = {{0.1, "cb5b7b38e8239505a5f91bb1ab845474462733afa06ee545592118d09b087db4"},
-                                                {0.5, "8bdc4fa3d30db78939168fb6d588b132f40d15d05177bec8a24a0ba2d2ab2a95"},
-                                                {1.0, "0a589342c0092f1ccfc3813d90609e71814bcd4a3027584230f8f39c906c65ee"}};
+  const std::pair<double, const char*> pins[] = {{0.1, "01025a82d15b3687c5e7cc02356db58f9d8c33f36a7376b663266d76e54e2515"},
+                                                {0.5, "1cae95e92cf11d97f691621f97da81772310d3b73b6556e471268a9f010ae740"},
+                                                {1.0, "47d69e174ee9af20c10a9c17cd62474d5d24c02f45044e3dfddc974506c0e8d4"}};
   for (const auto& [bound, pin] : pins) {
     EncodeOptions o;
     o.target.value = bound;
@@ -717,6 +717,86 @@ TEST(MocarcDct, TreeSymbolsCoverEveryMagnitude) {
   ASSERT_TRUE(st.ok()) << st.error().message;
   EXPECT_EQ(r.coefficients, s.coefficients);
   EXPECT_EQ(r.corrections, s.corrections);
+}
+
+// spec §3.3 (version 9): the dependent quantizers' states and values, against the spec's table, for even, odd,
+// zero and negative coded values.
+TEST(MocarcDct, DependentQuantizersFollowTheSpec) {
+  using namespace detail::dct;
+  const unsigned next[4][2] = {{0, 2}, {2, 0}, {1, 3}, {3, 1}};  // spec §3.3: (even d, odd d)
+  for (unsigned st = 0; st < 4; ++st)
+    for (std::int64_t d : {0, 1, 2, 3, -1, -2, -3, -4, 1000001, -1000001}) {
+      EXPECT_EQ(dependent_next_state(st, d), next[st][d & 1]) << st << " " << d;
+      const std::int64_t sgn = (d > 0) - (d < 0);
+      EXPECT_EQ(dependent_value(st, d), st < 2 ? 2 * d : 2 * d - sgn) << st << " " << d;
+    }
+}
+
+// spec §3.3: a version-9 segment's values in half steps: 2 d without header bit 4, the dependent quantizers'
+// values with it, the DC always 2 d; the flag survives a write and a read, and flipping it changes the values
+// (it is read, not ignored) without making the segment damaged.
+TEST(MocarcDct, DependentFlagSelectsTheValues) {
+  using namespace detail::dct;
+  SegmentSymbols s;
+  s.half_steps = true;
+  s.dependent = true;
+  s.coefficients = {7, 3, -2, 0, 5, -1, 4, 1};
+  std::vector<std::uint8_t> bytes;
+  write_segment(s, 400, bytes);
+  ASSERT_NE(bytes[0] & kHeaderDependent, 0);
+  SegmentSymbols r;
+  bool all_gap = true;
+  ASSERT_TRUE(read_segment(bytes, 400, r, all_gap).ok());
+  EXPECT_TRUE(r.half_steps);
+  EXPECT_TRUE(r.dependent);
+  EXPECT_EQ(r.coefficients, s.coefficients);
+  std::vector<std::int64_t> q;
+  ASSERT_TRUE(segment_coefficients(r, {}, q).ok());
+  // states along d = 3, -2, 0, 5, -1, 4: 0 -> 2 (odd) -> 1 (even, Q1) -> 2 (even, Q0) -> 3 (odd, Q1) -> 1 -> 2
+  const std::vector<std::int64_t> dependent = {14, 6, -3, 0, 9, -1, 8, 1};
+  EXPECT_EQ(q, dependent);
+  std::vector<std::uint8_t> flipped = bytes;
+  flipped[0] = static_cast<std::uint8_t>(flipped[0] & ~kHeaderDependent);
+  ASSERT_TRUE(read_segment(flipped, 400, r, all_gap).ok());
+  EXPECT_FALSE(r.dependent);
+  ASSERT_TRUE(segment_coefficients(r, {}, q).ok());
+  const std::vector<std::int64_t> doubled = {14, 6, -4, 0, 10, -2, 8, 2};
+  EXPECT_EQ(q, doubled);
+  // Version 8 reads the same bytes with bit 4 reserved: damaged.
+  EXPECT_FALSE(read_segment(bytes, 400, r, all_gap, 8).ok());
+}
+
+// spec §3.3: |value| >= 2^62 in half steps is damaged (a coded value of 2^61 doubles to 2^62).
+TEST(MocarcDct, HalfStepValuesOutOfRangeAreDamaged) {
+  using namespace detail::dct;
+  SegmentSymbols s;
+  s.half_steps = true;
+  s.coefficients = {1, std::int64_t{1} << 61};
+  std::vector<std::int64_t> q;
+  EXPECT_FALSE(segment_coefficients(s, {}, q).ok());
+  s.coefficients = {1, (std::int64_t{1} << 61) - 1};
+  ASSERT_TRUE(segment_coefficients(s, {}, q).ok());
+  EXPECT_EQ(q[1], (std::int64_t{1} << 62) - 2);
+}
+
+// The encoder codes dance motion with the dependent quantizers (spec §8), and the decode is within the bound.
+TEST(MocarcDct, EncoderQuantizesDependently) {
+  const ChannelSet cs = dance_channels(3000);
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok()) << enc.error().message;
+  std::size_t dependent = 0, coded = 0;
+  for (const auto& seg : enc->segments) {
+    if (seg.empty() || seg[0] == detail::dct::kAllGapSegment) continue;
+    ++coded;
+    if ((seg[0] & detail::dct::kHeaderDependent) != 0) ++dependent;
+  }
+  EXPECT_GT(coded, 0u);
+  EXPECT_EQ(dependent, coded);
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok()) << dec.error().message;
+  EXPECT_LE(max_valid_error(cs, *dec), 0.5);
 }
 
 // spec §6.1 (version 8): the decoder's walk of the band groups is the defining division, for block lengths below,

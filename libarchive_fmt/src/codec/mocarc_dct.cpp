@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "codec/mocarc_dct_format.hpp"
+#include "codec/mocarc_dct_init.hpp"
 #include "codec/clones.hpp"
 #include "codec/parallel.hpp"
 #include "codec/schemes.hpp"
@@ -250,7 +251,7 @@ std::uint64_t magnitude(std::int64_t v) { return static_cast<std::uint64_t>(v < 
 // Quantizes X / step: k = 0 rounds, k >= 1 has the deadzone (spec §8).
 std::int64_t quantize(double v, bool dc, double deadzone = kDeadzone) {
   const double t = std::fabs(v) + (dc ? 0.5 : 0.5 - deadzone);
-  const std::int64_t m = static_cast<std::int64_t>(std::floor(std::min(t, 4.0e18)));
+  const std::int64_t m = static_cast<std::int64_t>(std::floor(std::min(t, 0x1p60)));  // 2u < 2^62 (spec §3.3)
   return v < 0 ? -m : m;
 }
 
@@ -284,6 +285,231 @@ MOCARC_CLONES void quantize_all(std::span<const double> v, double inv_step, std:
   q[0] = quantize(v[0] * inv_step, true);
   if (have_avx2() && quantize_tail_avx2(v.data() + 1, inv_step, deadzone, q.data() + 1, N - 1)) return;
   for (std::size_t k = 1; k < N; ++k) q[k] = quantize(v[k] * inv_step, false, deadzone);
+}
+
+// Dependent quantization (spec §3.3, version 9): the coded values d[k] of target values t[k] (the coefficients,
+// or the residual after the prediction) chosen by a Viterbi search over the four states, minimising
+//   sum_k (t[k] - u[k] h)^2 + lambda step^2 bits(d[k])        (h = step / 2, u the values in half steps)
+// where bits(d) is the cost of the tree symbol (spec §6.2) under version 8's initial probabilities in the context
+// that the survivor path's previous values give (§6.1), plus its sign and raw bits. In each state the candidates
+// are 0 and the two values of its quantizer nearest |t|; one of those is even and one odd, so per state the best
+// even and the best odd value, then each next state takes the better of its two predecessors (next 0 <- 0 even,
+// 1 odd; 2 <- 0 odd, 1 even; 1 <- 2 even, 3 odd; 3 <- 2 odd, 3 even), without data-dependent branches.
+// t holds the first M values of a transform of length N; the values k >= M are 0 (the cutoff lies below).
+// d[0] is quantized alone (rounded).
+// ecoef gets values whose error against |d| * step is the error against u h (for choose_cutoff's sums).
+// Dance files (nine, mocarc_bench), bits/coord at 0.5 mm: lambda 0.08 / 0.10 / 0.12 / 0.14 / 0.17 gave 1.696 /
+// 1.696 / 1.697 / 1.699 / 1.701 (1.0 mm: 1.154 / 1.153 / 1.153 / 1.154 / 1.156); in the probe before it, step codes
+// 149 / 151 / 153 / 155 gave 1.700 / 1.695 / 1.697 / 1.706 (bench/README.md, nineteenth session).
+constexpr double kTrellisLambda = 0.10;
+constexpr std::size_t kTrellisMargin = 16;  // coefficients searched beyond the estimate's cutoff (encode_segment)
+constexpr double kMaxLevel = 0x1p59;  // the search's values stay below 2^59 + 2 (half steps below 2^61)
+const std::vector<std::array<double, 16>>& tree_symbol_bits() {
+  static const auto table = [] {
+    std::vector<std::array<double, 16>> t(kTreeContexts);
+    for (unsigned c = 0; c < kTreeContexts; ++c)
+      for (unsigned S = 0; S < 16; ++S) {
+        double b = 0;
+        unsigned node = 0;
+        for (unsigned level = 0; level < kTreeLevels; ++level) {
+          const unsigned bit = (S >> (kTreeLevels - 1 - level)) & 1;
+          const double p0 = kInitProbsV8[c * kTreeNodes + node] / 2048.0;  // tree models: the table's first run
+          b -= std::log2(bit ? 1.0 - p0 : p0);
+          node = 2 * node + 1 + bit;
+        }
+        t[c][S] = b;
+      }
+    return t;
+  }();
+  return table;
+}
+// The tree symbol of magnitude a (spec §6.2) and its other bits (sign, raw bits, an escape's gamma code, roughly).
+inline unsigned magnitude_symbol(std::uint64_t a, double& other_bits) {
+  if (a <= 1) {
+    other_bits = static_cast<double>(a);
+    return static_cast<unsigned>(a);
+  }
+  const unsigned L = static_cast<unsigned>(std::bit_width(a));
+  const unsigned m = (a >> (L - 2)) & 1;
+  other_bits = 1.0 + (L - 2) + (L >= kTreeEscapeLength ? 2.0 * std::log2(L - 6.0) + 1.0 : 0.0);
+  return L < kTreeEscapeLength ? 2 + 2 * (L - 2) + m : 14 + m;
+}
+// The candidates of coefficient k (ax = |t[k]| in half steps): per quantizer q the values A[q] and B[q], their
+// symbols and their costs without the rate of the symbol (the squared error and lambda times the other bits).
+struct TrellisCandidates {
+  std::uint64_t A[2], B[2];
+  unsigned SA[2], SB[2];
+  double fA[2], fB[2], f0;
+};
+inline void trellis_candidates(double ax, double h2, double lam, TrellisCandidates& c) {
+  const auto j0 = static_cast<std::uint64_t>(std::min(ax * 0.5, kMaxLevel));
+  const auto j1 = static_cast<std::uint64_t>(std::min((ax + 1.0) * 0.5, kMaxLevel));
+  // quantizer 0 (states 0, 1): A = j0 (2 j0 half steps), B = j0 + 1; quantizer 1 (states 2, 3): A = max(j1, 1)
+  // (2 A - 1), B = A + 1. A = 0 for quantizer 0 repeats the zero, which is harmless.
+  c.A[0] = j0;
+  c.B[0] = j0 + 1;
+  c.A[1] = std::max<std::uint64_t>(j1, 1);
+  c.B[1] = c.A[1] + 1;
+  for (unsigned q = 0; q < 2; ++q) {
+    double oa, ob;
+    c.SA[q] = magnitude_symbol(c.A[q], oa);
+    c.SB[q] = magnitude_symbol(c.B[q], ob);
+    const double ra = c.A[q] == 0 ? 0.0 : 2.0 * static_cast<double>(c.A[q]) - q, rb = 2.0 * static_cast<double>(c.B[q]) - q;
+    c.fA[q] = (ax - ra) * (ax - ra) * h2 + lam * oa;
+    c.fB[q] = (ax - rb) * (ax - rb) * h2 + lam * ob;
+  }
+  c.f0 = ax * ax * h2;
+}
+// dependent_quantize's search with the four states in the four lanes of AVX2 registers: the same sums in the same
+// order and the same comparisons, so the same values (MocarcDct.VectorLoopsMakeTheScalarBytes). The contexts' rows
+// come from the context sum's float exponent and the bit below its leading one (exact below 2^24).
+[[gnu::target("avx2")]] void dependent_search_avx2(const double* t, std::size_t M, std::size_t N, double inv_h, double h2,
+                                                   double lam, const double* rate, std::array<std::uint64_t, 4>* level,
+                                                   std::uint8_t* from, double* final_cost) {
+  __m256d cost = _mm256_setr_pd(0.0, 1e300, 1e300, 1e300);
+  __m128i h0 = _mm_setzero_si128(), h1 = h0, h2v = h0, h3 = h0;  // lane = state: |d| at k-1 .. k-4
+  const __m128i one = _mm_set1_epi32(1), two = _mm_set1_epi32(2), bias = _mm_set1_epi32(127),
+                last_row = _mm_set1_epi32(static_cast<int>(kRestRows) - 1);
+  const __m256i cap64 = _mm256_set1_epi64x(1 << 20);
+  const __m128i base_x = _mm_setr_epi32(0, 2, 0, 2);
+  static constexpr std::uint8_t kSpread[16] = {0x00, 0x01, 0x04, 0x05, 0x10, 0x11, 0x14, 0x15,
+                                               0x40, 0x41, 0x44, 0x45, 0x50, 0x51, 0x54, 0x55};
+  TreeBandWalk walk(N);
+  TrellisCandidates c;
+  for (std::size_t k = 1; k < M; ++k) {
+    const unsigned g = walk.at(k);
+    trellis_candidates(std::fabs(t[k]) * inv_h, h2, lam, c);
+    // the context sum and its row per state (spec §6.1)
+    const __m128i sum = _mm_add_epi32(h0, _mm_srli_epi32(_mm_add_epi32(_mm_add_epi32(_mm_add_epi32(h1, h2v), h3), one), 1));
+    const __m128i fb = _mm_castps_si128(_mm_cvtepi32_ps(sum));
+    const __m128i e = _mm_sub_epi32(_mm_srli_epi32(fb, 23), bias);
+    const __m128i mb = _mm_and_si128(_mm_srli_epi32(fb, 22), one);
+    const __m128i big_row = _mm_min_epi32(_mm_add_epi32(_mm_add_epi32(e, e), mb), last_row);
+    const __m128i row = _mm_blendv_epi8(big_row, sum, _mm_cmplt_epi32(sum, two));
+    const __m128i idx = _mm_slli_epi32(_mm_add_epi32(_mm_set1_epi32(static_cast<int>(g * kRestRows)), row), 4);
+    const __m128i sa = _mm_setr_epi32(static_cast<int>(c.SA[0]), static_cast<int>(c.SA[0]), static_cast<int>(c.SA[1]),
+                                      static_cast<int>(c.SA[1]));
+    const __m128i sb = _mm_setr_epi32(static_cast<int>(c.SB[0]), static_cast<int>(c.SB[0]), static_cast<int>(c.SB[1]),
+                                      static_cast<int>(c.SB[1]));
+    // (the masked gather with a defined source: GCC 12 warns of the plain one's undefined source)
+    const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), none = _mm256_setzero_pd();
+    const __m256d rz = _mm256_mask_i32gather_pd(none, rate, idx, all, 8),
+                  ra = _mm256_mask_i32gather_pd(none, rate, _mm_add_epi32(idx, sa), all, 8),
+                  rb = _mm256_mask_i32gather_pd(none, rate, _mm_add_epi32(idx, sb), all, 8);
+    const __m256d fa = _mm256_setr_pd(c.fA[0], c.fA[0], c.fA[1], c.fA[1]), fbv = _mm256_setr_pd(c.fB[0], c.fB[0], c.fB[1], c.fB[1]);
+    const __m256d jz = _mm256_add_pd(_mm256_add_pd(cost, _mm256_set1_pd(c.f0)), rz);
+    const __m256d ja = _mm256_add_pd(_mm256_add_pd(cost, fa), ra), jb = _mm256_add_pd(_mm256_add_pd(cost, fbv), rb);
+    const bool e0 = (c.A[0] & 1) == 0, e1 = (c.A[1] & 1) == 0;
+    const __m256d a_even = _mm256_castsi256_pd(_mm256_setr_epi64x(e0 ? -1 : 0, e0 ? -1 : 0, e1 ? -1 : 0, e1 ? -1 : 0));
+    const __m256d je = _mm256_blendv_pd(jb, ja, a_even), jo = _mm256_blendv_pd(ja, jb, a_even);
+    const auto de0 = static_cast<long long>(e0 ? c.A[0] : c.B[0]), de1 = static_cast<long long>(e1 ? c.A[1] : c.B[1]);
+    const auto do0 = static_cast<long long>(e0 ? c.B[0] : c.A[0]), do1 = static_cast<long long>(e1 ? c.B[1] : c.A[1]);
+    const __m256d zero = _mm256_cmp_pd(jz, je, _CMP_LE_OQ);
+    const __m256d even = _mm256_blendv_pd(je, jz, zero), odd = jo;
+    const __m256d even_d = _mm256_andnot_pd(zero, _mm256_castsi256_pd(_mm256_setr_epi64x(de0, de0, de1, de1)));
+    const __m256d odd_d = _mm256_castsi256_pd(_mm256_setr_epi64x(do0, do0, do1, do1));
+    // X = (even 0, even 2, odd 0, odd 2), Y = (odd 1, odd 3, even 1, even 3); next state s takes Y's lane if smaller
+    const __m256d X = _mm256_blend_pd(_mm256_permute4x64_pd(even, 0x88), _mm256_permute4x64_pd(odd, 0x88), 0xC);
+    const __m256d Y = _mm256_blend_pd(_mm256_permute4x64_pd(odd, 0xDD), _mm256_permute4x64_pd(even, 0xDD), 0xC);
+    const __m256d Xd = _mm256_blend_pd(_mm256_permute4x64_pd(even_d, 0x88), _mm256_permute4x64_pd(odd_d, 0x88), 0xC);
+    const __m256d Yd = _mm256_blend_pd(_mm256_permute4x64_pd(odd_d, 0xDD), _mm256_permute4x64_pd(even_d, 0xDD), 0xC);
+    const __m256d p = _mm256_cmp_pd(Y, X, _CMP_LT_OQ);
+    cost = _mm256_blendv_pd(X, Y, p);
+    const __m256i nd = _mm256_castpd_si256(_mm256_blendv_pd(Xd, Yd, p));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(level[k].data()), nd);
+    const int pm = _mm256_movemask_pd(p);
+    from[k] = static_cast<std::uint8_t>(0x88 + kSpread[pm]);
+    // the survivors' histories: lane s from lane pr[s] = base + p
+    const __m128i pr = _mm_add_epi32(base_x, _mm_setr_epi32(pm & 1, (pm >> 1) & 1, (pm >> 2) & 1, (pm >> 3) & 1));
+    const __m256i capped = _mm256_blendv_epi8(nd, cap64, _mm256_cmpgt_epi64(nd, cap64));  // min(|d|, 2^20), |d| < 2^60
+    const __m128i n0 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(capped, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
+    const __m128i n1 = _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(h0), pr));
+    const __m128i n2 = _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(h1), pr));
+    const __m128i n3 = _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(h2v), pr));
+    h0 = n0;
+    h1 = n1;
+    h2v = n2;
+    h3 = n3;
+  }
+  _mm256_storeu_pd(final_cost, cost);
+  _mm256_zeroupper();
+}
+MOCARC_CLONES void dependent_quantize(std::span<const double> t, std::size_t N, double step, std::vector<std::int64_t>& d,
+                                      std::vector<double>& ecoef) {
+  const std::size_t M = t.size();  // values k >= M are 0
+  d.assign(M, 0);
+  ecoef.assign(t.begin(), t.end());
+  if (M == 0) return;
+  d[0] = quantize(t[0] / step, true);
+  const double h = 0.5 * step, inv_h = 1.0 / h, h2 = h * h, lam = kTrellisLambda * step * step;
+  thread_local std::vector<std::array<double, 16>> rate;  // lambda step^2 times the tree symbol's bits
+  thread_local double rate_lam = -1;
+  if (lam != rate_lam) {
+    const auto& bits = tree_symbol_bits();
+    rate.resize(kTreeContexts);
+    for (unsigned c = 0; c < kTreeContexts; ++c)
+      for (unsigned S = 0; S < 16; ++S) rate[c][S] = lam * bits[c][S];
+    rate_lam = lam;
+  }
+  thread_local std::vector<std::array<std::uint64_t, 4>> level;  // |d| reaching each state at k
+  thread_local std::vector<std::uint8_t> from;                   // each state's predecessor at k, 2 bits each
+  level.resize(M);
+  from.resize(M);
+  double cost[4] = {0.0, 1e300, 1e300, 1e300};
+  if (have_avx2()) {
+    dependent_search_avx2(t.data(), M, N, inv_h, h2, lam, rate[0].data(), level.data(), from.data(), cost);
+  } else {
+    std::uint32_t hist[4][4] = {};  // per state: |d| at k-1 .. k-4 on its survivor path (min 2^20, spec §6.1)
+    TreeBandWalk walk(N);
+    TrellisCandidates c;
+    for (std::size_t k = 1; k < M; ++k) {
+      const unsigned g = walk.at(k);
+      trellis_candidates(std::fabs(t[k]) * inv_h, h2, lam, c);
+      double even[4], odd[4];
+      std::uint64_t even_d[4], odd_d[4];
+      for (unsigned st = 0; st < 4; ++st) {
+        const std::uint32_t* hh = hist[st];
+        const std::uint64_t sum = hh[0] + (std::uint64_t{hh[1]} + hh[2] + hh[3] + 1) / 2;
+        const double* r = rate[tree_context(g, sum)].data();
+        const unsigned q = st >> 1;
+        const double jz = cost[st] + c.f0 + r[0], ja = cost[st] + c.fA[q] + r[c.SA[q]], jb = cost[st] + c.fB[q] + r[c.SB[q]];
+        const bool a_even = (c.A[q] & 1) == 0;
+        const double je = a_even ? ja : jb;
+        const std::uint64_t de = a_even ? c.A[q] : c.B[q];
+        const bool zero = jz <= je;
+        even[st] = zero ? jz : je;
+        even_d[st] = zero ? 0 : de;
+        odd[st] = a_even ? jb : ja;
+        odd_d[st] = a_even ? c.B[q] : c.A[q];
+      }
+      const bool p0 = odd[1] < even[0], p1 = odd[3] < even[2], p2 = even[1] < odd[0], p3 = even[3] < odd[2];
+      const double nc[4] = {p0 ? odd[1] : even[0], p1 ? odd[3] : even[2], p2 ? even[1] : odd[0], p3 ? even[3] : odd[2]};
+      const std::uint64_t nd[4] = {p0 ? odd_d[1] : even_d[0], p1 ? odd_d[3] : even_d[2], p2 ? even_d[1] : odd_d[0],
+                                   p3 ? even_d[3] : odd_d[2]};
+      const unsigned pr[4] = {p0 ? 1u : 0u, p1 ? 3u : 2u, p2 ? 1u : 0u, p3 ? 3u : 2u};
+      std::uint32_t nh[4][4];
+      for (unsigned st = 0; st < 4; ++st) {
+        const std::uint32_t* hh = hist[pr[st]];
+        nh[st][0] = static_cast<std::uint32_t>(std::min<std::uint64_t>(nd[st], 1u << 20));
+        nh[st][1] = hh[0];
+        nh[st][2] = hh[1];
+        nh[st][3] = hh[2];
+        cost[st] = nc[st];
+        level[k][st] = nd[st];
+      }
+      from[k] = static_cast<std::uint8_t>(pr[0] | pr[1] << 2 | pr[2] << 4 | pr[3] << 6);
+      std::memcpy(hist, nh, sizeof hist);
+    }
+  }
+  unsigned st = static_cast<unsigned>(std::min_element(cost, cost + 4) - cost);
+  for (std::size_t k = M; k-- > 1;) {
+    const auto a = static_cast<std::int64_t>(level[k][st]);
+    const std::int64_t v = t[k] < 0 ? -a : a;
+    const unsigned prev = (from[k] >> (2 * st)) & 3;
+    d[k] = v;
+    ecoef[k] = t[k] - static_cast<double>(dependent_value(prev, v)) * h + static_cast<double>(v) * step;
+    st = prev;
+  }
 }
 
 // Fills gaps by linear interpolation between valid neighbours (constant before the first / after the last):
@@ -381,35 +607,37 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
 }
 
 // The values segment j codes when predicted from the reference's coefficients q_ref with weight w (spec §3.1):
-// y[k] = coef[k] - pred[k] * step and its quantization for k < q_ref.size() (y, dq, their suffix energies
-// y_tail), j's own spectrum above (pred = 0 there).
+// y[k] = coef[k] - pred[k] * unit and its quantization in steps for k < q_ref.size() (y, dq, their suffix
+// energies y_tail), j's own spectrum above (pred = 0 there). unit: what one of q_ref's units is worth, the step
+// for the drafts' coefficients, half of it for the final ones (spec §3.3).
 // The shared body: pred(k) gives pred[k] as a double for k < Kr.
 template <class Pred>
-MOCARC_CLONES Spectrum residual_of(const SegmentDraft& j, std::size_t Kr, Pred pred, std::vector<double>& y, std::vector<std::int64_t>& dq,
-                     std::vector<double>& y_tail) {
+MOCARC_CLONES Spectrum residual_of(const SegmentDraft& j, std::size_t Kr, Pred pred, double unit, std::vector<double>& y,
+                                   std::vector<std::int64_t>& dq, std::vector<double>& y_tail) {
   y.resize(Kr);
   dq.resize(Kr);
   y_tail.resize(Kr);
   const double inv_step = 1.0 / j.step;  // as in draft_segment
-  for (std::size_t k = 0; k < Kr; ++k) y[k] = j.coef[k] - pred(k) * j.step;
+  for (std::size_t k = 0; k < Kr; ++k) y[k] = j.coef[k] - pred(k) * unit;
   quantize_all(y, inv_step, dq, kResidualDeadzone);
   suffix_energies(y.data(), Kr, j.tail[Kr], y_tail.data());
   return Spectrum{y, j.coef, dq, j.q, y_tail, j.tail};
 }
-Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, std::vector<double>& y,
-                  std::vector<std::int64_t>& dq, std::vector<double>& y_tail) {
-  return residual_of(j, q_ref.size(), [&](std::size_t k) { return predict_coefficient_double(q_ref[k], weight); }, y, dq, y_tail);
+Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight, double unit,
+                  std::vector<double>& y, std::vector<std::int64_t>& dq, std::vector<double>& y_tail) {
+  return residual_of(j, q_ref.size(), [&](std::size_t k) { return predict_coefficient_double(q_ref[k], weight); }, unit, y,
+                     dq, y_tail);
 }
 // The same with two references (spec §3.1, version 7): pred[k] = (w q_ref[k] + w2 q_ref2[k] + 8) >> 4 for k below
 // the longer of the two.
 Spectrum residual(const SegmentDraft& j, std::span<const std::int64_t> q_ref, unsigned weight,
-                  std::span<const std::int64_t> q_ref2, int weight2, std::vector<double>& y, std::vector<std::int64_t>& dq,
-                  std::vector<double>& y_tail) {
+                  std::span<const std::int64_t> q_ref2, int weight2, double unit, std::vector<double>& y,
+                  std::vector<std::int64_t>& dq, std::vector<double>& y_tail) {
   const auto pred = [&](std::size_t k) {
     const std::int64_t a = k < q_ref.size() ? q_ref[k] : 0, b = k < q_ref2.size() ? q_ref2[k] : 0;
     return static_cast<double>(predict_coefficient(a, weight, b, weight2));
   };
-  return residual_of(j, std::max(q_ref.size(), q_ref2.size()), pred, y, dq, y_tail);
+  return residual_of(j, std::max(q_ref.size(), q_ref2.size()), pred, unit, y, dq, y_tail);
 }
 
 // Estimated bits of segment j predicted from `ref` with weight w, trying cutoffs up to max(K_ref, j's direct
@@ -420,7 +648,7 @@ MOCARC_CLONES double predicted_bits(const SegmentDraft& j, const SegmentDraft& r
   thread_local std::vector<std::int64_t> dq;
   const std::size_t N = j.coef.size();
   const std::size_t L = std::min(N, std::max(ref.qd.size(), j.direct.k));
-  const Spectrum sp = residual(j, std::span(ref.qd).first(std::min(ref.qd.size(), L)), weight, y, dq, y_tail);
+  const Spectrum sp = residual(j, std::span(ref.qd).first(std::min(ref.qd.size(), L)), weight, j.step, y, dq, y_tail);
   const double bits = choose_cutoff(sp, L, j.step, j.bound, n, N, limit).bits;
   return bits < limit ? bits : std::numeric_limits<double>::infinity();
 }
@@ -668,13 +896,14 @@ Fit3 lane_fit(const double* a, const std::int64_t* b, const double* t, std::size
 // the best is kept if it gains more than kSecondMinGain over the first reference alone.
 MOCARC_CLONES SecondReference choose_second_reference(const SegmentDraft& j, std::span<const std::int64_t> qa, unsigned wa,
                                         std::span<const std::pair<std::size_t, std::span<const std::int64_t>>> cands,
-                                        std::span<const std::size_t> likely) {
+                                        std::span<const std::size_t> likely, double unit) {
   SecondReference none;
   if (cands.empty() || qa.empty()) return none;
   const auto& fixed = coefficient_bits_fixed_table();
   const std::size_t N = j.coef.size();
-  const double inv_step = 1.0 / j.step;
-  // t: j's coefficients in step units, e: its residual after the first reference alone (filled up to `filled`).
+  const double inv_step = 1.0 / unit;
+  // t: j's coefficients in the units of qa (`unit`: half steps for the final coefficients, spec §3.3), e: its
+  // residual after the first reference alone (filled up to `filled`).
   thread_local std::vector<double> t, e;
   thread_local std::vector<std::int64_t> single;
   std::size_t filled = 0;
@@ -953,6 +1182,8 @@ MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const 
   s.bound_shift = bound_shift;
   s.step_code = step_code;
   s.coefficients = d.qd;
+  s.half_steps = true;  // spec §3.3: the final coefficients (references' too) are in half steps
+  const double half = 0.5 * d.step;
   if (d.reference != kNoReference) {
     // The residual's own cutoff over all N coefficients; kept only if estimated smaller than the direct coding.
     thread_local std::vector<double> y, y_tail;
@@ -960,7 +1191,7 @@ MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const 
     // With a second reference chosen (its estimated gain over the first alone passed kSecondMinGain) the first
     // alone is not tried again: measured, the same bytes within 0.05 % and one cutoff search less.
     const bool skip1 = second.r != kNoReference;
-    const Spectrum sp = skip1 ? Spectrum{} : residual(d, ref, d.weight, y, dq, y_tail);
+    const Spectrum sp = skip1 ? Spectrum{} : residual(d, ref, d.weight, half, y, dq, y_tail);
     const Cutoff cut = skip1 ? Cutoff{0, std::numeric_limits<double>::infinity()} : choose_cutoff(sp, N, d.step, d.bound, n, N);
     auto take = [&](const Spectrum& from, const Cutoff& c) {
       std::size_t K = 0;
@@ -980,7 +1211,7 @@ MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const 
       // Two references, kept if estimated smaller with the header bytes they add.
       thread_local std::vector<double> y2, y2_tail;
       thread_local std::vector<std::int64_t> dq2;
-      const Spectrum sp2 = residual(d, ref, second.weight, ref2, second.weight2, y2, dq2, y2_tail);
+      const Spectrum sp2 = residual(d, ref, second.weight, ref2, second.weight2, half, y2, dq2, y2_tail);
       const Cutoff cut2 = choose_cutoff(sp2, N, d.step, d.bound, n, N);
       const double header = 8.0 * (3 + (second.r >= 128) + (d.reference >= 128) + (weight_code(second.weight) == kWeightByteCode));
       if (cut2.bits + header < best) {
@@ -991,6 +1222,35 @@ MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const 
         s.weight2 = second.weight2;
       }
     }
+  }
+  // The chosen coding's values by the trellis (spec §3.3, §8) over the coefficients below its estimate's cutoff
+  // and the references' length. The estimates above, which chose the coding, quantize each value alone in whole
+  // steps; searching in each of them as well made the same bytes at half the speed (bench/README.md).
+  {
+    thread_local std::vector<double> t, t_tail, ecoef;
+    thread_local std::vector<std::int64_t> dv;
+    const std::span<const std::int64_t> r1 = s.reference == kNoReference ? std::span<const std::int64_t>() : ref;
+    const std::span<const std::int64_t> r2 = s.reference2 == kNoReference ? std::span<const std::int64_t>() : ref2;
+    const std::size_t P = std::min(N, std::max(r1.size(), r2.size()));
+    // The search covers the prediction's length and a little beyond the estimate's cutoff; above, the values
+    // are j's own coefficients, whose energy (d.tail) the cutoff model counts as dropped.
+    const std::size_t M = std::min(N, std::max({P, s.coefficients.size(), d.direct.k}) + kTrellisMargin);
+    t.assign(d.coef.begin(), d.coef.begin() + static_cast<std::ptrdiff_t>(M));
+    for (std::size_t k = 0; k < P; ++k) {
+      const std::int64_t a = k < r1.size() ? r1[k] : 0, b = k < r2.size() ? r2[k] : 0;
+      t[k] -= (r2.empty() ? predict_coefficient_double(a, s.weight)
+                          : static_cast<double>(predict_coefficient(a, s.weight, b, s.weight2))) * half;
+    }
+    dependent_quantize(t, N, d.step, dv, ecoef);
+    t_tail.resize(M + 1);
+    t_tail[M] = d.tail[M];  // suffix_energies fills [0, M)
+    suffix_energies(t.data(), M, d.tail[M], t_tail.data());
+    const Cutoff c = choose_cutoff(Spectrum{ecoef, {}, dv, {}, t_tail, {}}, M, d.step, d.bound, n, N);
+    std::size_t K = 0;
+    for (std::size_t k = 0; k < c.k; ++k)
+      if (dv[k] != 0) K = k + 1;
+    s.coefficients.assign(dv.begin(), dv.begin() + static_cast<std::ptrdiff_t>(K));
+    s.dependent = true;
   }
   // The coefficients after the prediction, the reconstruction without corrections, the corrections, the bytes.
   auto complete = [&](SegmentSymbols& sy, std::vector<std::int64_t>& qq, std::vector<double>& rc, std::vector<std::uint8_t>& bytes) {
@@ -1003,7 +1263,8 @@ MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const 
       sy.reference2 = kNoReference;
       sy.weight2 = 0;
       sy.coefficients = d.qd;
-      qq = d.qd;
+      sy.dependent = false;
+      if (!segment_coefficients(sy, {}, {}, qq)) qq.assign(N, 0);  // |d.qd| <= 2^60 (quantize): cannot fail
     }
     reconstruct(sy, qq, base_bound, n, rc);  // the decoder's routine, corrections still empty
     find_corrections(x, rc, valid, n, d.bound, sy.corrections);
@@ -1105,7 +1366,7 @@ class MocarcDct final : public Scheme {
           if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !final_q[r].empty() &&
               drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
             cands.emplace_back(r, final_q[r]);
-        second = choose_second_reference(d, ref, d.weight, cands, d.likely);
+        second = choose_second_reference(d, ref, d.weight, cands, d.likely, 0.5 * d.step);
       }
       const std::span<const std::int64_t> ref2 =
           second.r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[second.r]);

@@ -17,7 +17,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 8;       // spec §2: params "version" (3 to 7 are decoded too, spec §9)
+inline constexpr std::int64_t kFormatVersion = 9;       // spec §2: params "version" (3 to 8 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -33,16 +33,23 @@ inline std::size_t encoder_block_frames(std::size_t n_frames) {
 inline constexpr std::uint8_t kAllGapSegment = 0xFF;     // spec §3: byte 0 of a block without valid samples
 inline constexpr unsigned kMaxBoundShift = 254;          // spec §3: bound_shift in [0, 254]
 inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bound * 2^((step_code - 128) / 16)
-// spec §3 (version 7): the header byte. Bit 7: bound_shift and step_code follow (else 0 and kDefaultStepCode);
-// bits 0-2: the weight code (0: no reference; 1-5: a reference with weight kCodedWeights[code]; 6: a reference
-// with a weight byte); bit 3: a second reference follows (version 7; only with a first one); bits 4-6 are 0
-// (version 6: bits 3-6).
+// spec §3 (version 7): the header byte. Bit 7: bound_shift and step_code follow (else 0 and the version's default
+// step code); bits 0-2: the weight code (0: no reference; 1-5: a reference with weight kCodedWeights[code]; 6: a
+// reference with a weight byte); bit 3: a second reference follows (version 7; only with a first one); bit 4: the
+// coded values are dependently quantized (version 9, spec §3.3); bits 5-6 are 0 (versions 7 and 8: bits 4-6;
+// version 6: bits 3-6).
 inline constexpr std::uint8_t kHeaderExplicitStep = 0x80;
 inline constexpr std::uint8_t kHeaderSecondReference = 0x08;
-inline constexpr std::uint8_t kHeaderReserved = 0x70;
+inline constexpr std::uint8_t kHeaderDependent = 0x10;
+inline constexpr std::uint8_t kHeaderReserved = 0x60;
+inline constexpr std::uint8_t kHeaderReservedV7 = 0x70;
 inline constexpr std::uint8_t kHeaderReservedV6 = 0x78;
 inline constexpr std::uint8_t kHeaderWeightMask = 0x07;
-inline constexpr unsigned kDefaultStepCode = kStepCodeBias + 20;  // step = 2^(5/4) bound, mocarc's choice (spec §3)
+// spec §3: the step code a header without step fields implies. Version 9: step = 2^(23/16) bound = 2.71 bound
+// (the trellis of §3.3 reaches the bound with a coarser step); versions 6 to 8: 2^(5/4) bound = 2.38 bound.
+inline constexpr unsigned kDefaultStepCode = kStepCodeBias + 23;
+inline constexpr unsigned kDefaultStepCodeV8 = kStepCodeBias + 20;
+inline constexpr unsigned default_step_code(std::int64_t version) { return version >= 9 ? kDefaultStepCode : kDefaultStepCodeV8; }
 inline constexpr unsigned kCodedWeights[6] = {0, 16, 8, 12, 14, 18};  // index: weight code 1-5 (0: no reference)
 inline constexpr unsigned kWeightByteCode = 6;
 // spec §3: the header byte's weight code of a reference with weight w (kWeightByteCode: a weight byte).
@@ -214,7 +221,9 @@ struct SegmentSymbols {
   unsigned weight = kWeightOne;                    // spec §3.1: prediction weight w (1..255), w / 16
   std::size_t reference2 = kNoReference;           // spec §3.1 (version 7): a second reference channel, or none
   int weight2 = 0;                                 // spec §3.1: its weight w2 (-128..127, not 0), w2 / 16
-  std::vector<std::int64_t> coefficients;          // K coded values: q, or the residual d = q - pred if predicted
+  bool half_steps = false;                         // version 9: q in units of step / 2 (spec §3.3)
+  bool dependent = false;                          // version 9: the coded values are dependently quantized (§3.3)
+  std::vector<std::int64_t> coefficients;          // K coded values d (spec §3.1, §3.3)
   std::vector<std::pair<std::uint32_t, std::int64_t>> corrections;  // (frame in block, value), increasing frames
 };
 
@@ -289,6 +298,16 @@ inline double predict_coefficient_double(std::int64_t ref, unsigned weight) {
   const Int128 v = predict_coefficient(ref, weight);
   constexpr Int128 kLo = std::numeric_limits<std::int64_t>::min(), kHi = std::numeric_limits<std::int64_t>::max();
   return v >= kLo && v <= kHi ? static_cast<double>(static_cast<std::int64_t>(v)) : static_cast<double>(v);
+}
+// spec §3.3 (version 9): the dependent quantizers' state after a coded value d: 0 -> 0, 2; 1 -> 2, 0; 2 -> 1, 3;
+// 3 -> 3, 1 for even, odd d (the table packed in 32040 = 0x7D28, two bits per entry, as in H.266).
+inline unsigned dependent_next_state(unsigned state, std::int64_t d) {
+  return (32040u >> ((state << 2) + ((static_cast<unsigned>(d) & 1u) << 1))) & 3u;
+}
+// spec §3.3: the value in half steps of coded value d in state `state` (quantizer 0 for states 0 and 1: 2 d;
+// quantizer 1 for 2 and 3: 2 d - sgn(d)).
+inline std::int64_t dependent_value(unsigned state, std::int64_t d) {
+  return 2 * d - static_cast<std::int64_t>(state >> 1) * ((d > 0) - (d < 0));
 }
 // spec §3.1: the coefficients of a segment, q[k] = pred[k] + d[k] for k < max(K, K_ref, K_ref2) (q = d without
 // a reference). ref_q and ref2_q are the reference segments' q (empty without them). Fails if some |q[k]| >= 2^62.

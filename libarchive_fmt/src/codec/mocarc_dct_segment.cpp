@@ -258,7 +258,8 @@ MOCARC_CLONES void write_segment(const SegmentSymbols& s, std::size_t n, std::ve
   // its weight (a two's-complement byte).
   const unsigned wc = s.reference == kNoReference ? 0 : weight_code(s.weight);
   const bool second = s.reference != kNoReference && s.reference2 != kNoReference;
-  out.push_back(static_cast<std::uint8_t>((explicit_step ? kHeaderExplicitStep : 0) | (second ? kHeaderSecondReference : 0) | wc));
+  out.push_back(static_cast<std::uint8_t>((explicit_step ? kHeaderExplicitStep : 0) | (second ? kHeaderSecondReference : 0) |
+                                         (s.dependent ? kHeaderDependent : 0) | wc));
   if (explicit_step) {
     out.push_back(static_cast<std::uint8_t>(s.bound_shift));
     out.push_back(static_cast<std::uint8_t>(s.step_code));
@@ -446,13 +447,15 @@ namespace {
 // spec §3 (versions 6 and 7): the header byte and its optional fields; pos: where the body starts.
 Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, std::int64_t version, std::size_t& pos) {
   const std::uint8_t h = bytes[0];
-  if ((h & (version >= 7 ? kHeaderReserved : kHeaderReservedV6)) != 0)
+  if ((h & (version >= 9 ? kHeaderReserved : version >= 7 ? kHeaderReservedV7 : kHeaderReservedV6)) != 0)
     return verification_error("mocarc-dct segment: reserved header bits are set");
+  s.half_steps = version >= 9;
+  s.dependent = version >= 9 && (h & kHeaderDependent) != 0;
   const unsigned wc = h & kHeaderWeightMask;
   if (wc > kWeightByteCode) return verification_error("mocarc-dct segment: weight code 7 is reserved");
   pos = 1;
   s.bound_shift = 0;
-  s.step_code = kDefaultStepCode;
+  s.step_code = default_step_code(version);
   if ((h & kHeaderExplicitStep) != 0) {
     if (bytes.size() < 3) return verification_error("mocarc-dct segment is shorter than its header");
     s.bound_shift = bytes[1];
@@ -540,6 +543,8 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   s.corrections.clear();
   s.reference2 = kNoReference;
   s.weight2 = 0;
+  s.half_steps = false;  // versions before 9 (read_header_v6 sets both for version 9)
+  s.dependent = false;
   MOCARC_TRY(read_all_gap(bytes, all_gap));
   if (all_gap) return {};
   if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models);
@@ -602,6 +607,32 @@ namespace {
 MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
                             std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
   q.assign(s.coefficients.begin(), s.coefficients.end());
+  if (s.half_steps) {
+    // spec §3.3 (version 9): the coded values in half steps, u = 2 d, or by the dependent quantizers. |d| < 2^62,
+    // so |u| < 2^63; |u| >= 2^62 is damaged.
+    std::int64_t* v = q.data();
+    const std::size_t K = q.size();
+    std::uint64_t out_of_range = 0;
+    if (K > 0) {
+      v[0] *= 2;
+      out_of_range |= (static_cast<std::uint64_t>(v[0]) + (std::uint64_t{1} << 62)) >> 63;
+    }
+    if (s.dependent) {
+      unsigned state = 0;
+      for (std::size_t k = 1; k < K; ++k) {
+        const std::int64_t d = v[k];
+        v[k] = dependent_value(state, d);
+        state = dependent_next_state(state, d);
+        out_of_range |= (static_cast<std::uint64_t>(v[k]) + (std::uint64_t{1} << 62)) >> 63;
+      }
+    } else {
+      for (std::size_t k = 1; k < K; ++k) {
+        v[k] *= 2;
+        out_of_range |= (static_cast<std::uint64_t>(v[k]) + (std::uint64_t{1} << 62)) >> 63;
+      }
+    }
+    if (out_of_range != 0) return verification_error("mocarc-dct segment: coefficient out of range");
+  }
   if (s.reference == kNoReference) return {};
   if (s.reference2 == kNoReference) ref2_q = {};
   // spec §3.1: q[k] = pred[k] + d[k] for k < max(K, K_ref, K_ref2); d[k] = 0 for k >= K, a reference's q[k] = 0
@@ -713,7 +744,7 @@ MOCARC_CLONES void reconstruct(const SegmentSymbols& s, std::span<const std::int
                  std::span<double> out) {
   // spec §7: x = IDCT(q * step) + (2 * bound) * c, every product and sum in IEEE double.
   const double bound = segment_bound(base_bound, s.bound_shift);
-  const double step = segment_step(bound, s.step_code);
+  const double step = segment_step(bound, s.step_code) * (s.half_steps ? 0.5 : 1.0);  // spec §7.2
   const std::size_t N = transform_length(n);
   const std::size_t K = std::min(q.size(), N);
   thread_local std::vector<double> coef;
