@@ -324,15 +324,17 @@ const std::vector<std::array<double, 16>>& tree_symbol_bits() {
   return table;
 }
 // The tree symbol of magnitude a (spec §6.2) and its other bits (sign, raw bits, an escape's gamma code, roughly).
+// Without a branch on a <= 1 (the search's candidates are mostly 0, 1 and 2, in no order a predictor learns):
+// with l = max(L, 2) - 2, S = min(2 + 2 l + m, 14 + m) for a >= 2 (2 + 2 l >= 14 exactly when L >= 8).
 inline unsigned magnitude_symbol(std::uint64_t a, double& other_bits) {
-  if (a <= 1) {
-    other_bits = static_cast<double>(a);
-    return static_cast<unsigned>(a);
-  }
-  const unsigned L = static_cast<unsigned>(std::bit_width(a));
-  const unsigned m = (a >> (L - 2)) & 1;
-  other_bits = 1.0 + (L - 2) + (L >= kTreeEscapeLength ? 2.0 * std::log2(L - 6.0) + 1.0 : 0.0);
-  return L < kTreeEscapeLength ? 2 + 2 * (L - 2) + m : 14 + m;
+  const auto L = static_cast<unsigned>(std::bit_width(a));
+  const unsigned l = std::max(L, 2u) - 2, m = static_cast<unsigned>((a >> l) & 1);
+  const unsigned big = std::min(2 + 2 * l + m, 14 + m);
+  const bool small = a <= 1;
+  double other = 1.0 + l;
+  if (L >= kTreeEscapeLength) [[unlikely]] other += 2.0 * std::log2(L - 6.0) + 1.0;
+  other_bits = small ? static_cast<double>(a) : other;
+  return small ? static_cast<unsigned>(a) : big;
 }
 // The candidates of coefficient k (ax = |t[k]| in half steps): per quantizer q the values A[q] and B[q], their
 // symbols and their costs without the rate of the symbol (the squared error and lambda times the other bits).
@@ -387,15 +389,15 @@ inline void trellis_candidates(double ax, double h2, double lam, TrellisCandidat
     const __m128i big_row = _mm_min_epi32(_mm_add_epi32(_mm_add_epi32(e, e), mb), last_row);
     const __m128i row = _mm_blendv_epi8(big_row, sum, _mm_cmplt_epi32(sum, two));
     const __m128i idx = _mm_slli_epi32(_mm_add_epi32(_mm_set1_epi32(static_cast<int>(g * kRestRows)), row), 4);
-    const __m128i sa = _mm_setr_epi32(static_cast<int>(c.SA[0]), static_cast<int>(c.SA[0]), static_cast<int>(c.SA[1]),
-                                      static_cast<int>(c.SA[1]));
-    const __m128i sb = _mm_setr_epi32(static_cast<int>(c.SB[0]), static_cast<int>(c.SB[0]), static_cast<int>(c.SB[1]),
-                                      static_cast<int>(c.SB[1]));
-    // (the masked gather with a defined source: GCC 12 warns of the plain one's undefined source)
-    const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), none = _mm256_setzero_pd();
-    const __m256d rz = _mm256_mask_i32gather_pd(none, rate, idx, all, 8),
-                  ra = _mm256_mask_i32gather_pd(none, rate, _mm_add_epi32(idx, sa), all, 8),
-                  rb = _mm256_mask_i32gather_pd(none, rate, _mm_add_epi32(idx, sb), all, 8);
+    // The rates by four scalar loads per candidate rather than gathers: a gather's latency sat on the search's
+    // chain (the next contexts depend on this choice).
+    const double* r0 = rate + _mm_cvtsi128_si32(idx);
+    const double* r1 = rate + _mm_extract_epi32(idx, 1);
+    const double* r2 = rate + _mm_extract_epi32(idx, 2);
+    const double* r3 = rate + _mm_extract_epi32(idx, 3);
+    const __m256d rz = _mm256_setr_pd(r0[0], r1[0], r2[0], r3[0]);
+    const __m256d ra = _mm256_setr_pd(r0[c.SA[0]], r1[c.SA[0]], r2[c.SA[1]], r3[c.SA[1]]);
+    const __m256d rb = _mm256_setr_pd(r0[c.SB[0]], r1[c.SB[0]], r2[c.SB[1]], r3[c.SB[1]]);
     const __m256d fa = _mm256_setr_pd(c.fA[0], c.fA[0], c.fA[1], c.fA[1]), fbv = _mm256_setr_pd(c.fB[0], c.fB[0], c.fB[1], c.fB[1]);
     const __m256d jz = _mm256_add_pd(_mm256_add_pd(cost, _mm256_set1_pd(c.f0)), rz);
     const __m256d ja = _mm256_add_pd(_mm256_add_pd(cost, fa), ra), jb = _mm256_add_pd(_mm256_add_pd(cost, fbv), rb);
