@@ -18,7 +18,7 @@
 #include <thread>
 
 #include "codec/mocarc_dct_format.hpp"
-#include "codec/mocarc_dct_init.hpp"
+#include "codec/mocarc_dct_rc.hpp"
 #include "codec/clones.hpp"
 #include "codec/parallel.hpp"
 #include "codec/schemes.hpp"
@@ -306,6 +306,8 @@ constexpr std::size_t kTrellisMargin = 16;  // coefficients searched beyond the 
 constexpr double kMaxLevel = 0x1p59;  // the search's values stay below 2^59 + 2 (half steps below 2^61)
 const std::vector<std::array<double, 16>>& tree_symbol_bits() {
   static const auto table = [] {
+    ModelsV8 m;
+    m.reset();
     std::vector<std::array<double, 16>> t(kTreeContexts);
     for (unsigned c = 0; c < kTreeContexts; ++c)
       for (unsigned S = 0; S < 16; ++S) {
@@ -313,7 +315,7 @@ const std::vector<std::array<double, 16>>& tree_symbol_bits() {
         unsigned node = 0;
         for (unsigned level = 0; level < kTreeLevels; ++level) {
           const unsigned bit = (S >> (kTreeLevels - 1 - level)) & 1;
-          const double p0 = kInitProbsV8[c * kTreeNodes + node] / 2048.0;  // tree models: the table's first run
+          const double p0 = m.tree[c][node] / static_cast<double>(1u << kProbBits);
           b -= std::log2(bit ? 1.0 - p0 : p0);
           node = 2 * node + 1 + bit;
         }
@@ -324,17 +326,13 @@ const std::vector<std::array<double, 16>>& tree_symbol_bits() {
   return table;
 }
 // The tree symbol of magnitude a (spec §6.2) and its other bits (sign, raw bits, an escape's gamma code, roughly).
-// Without a branch on a <= 1 (the search's candidates are mostly 0, 1 and 2, in no order a predictor learns):
-// with l = max(L, 2) - 2, S = min(2 + 2 l + m, 14 + m) for a >= 2 (2 + 2 l >= 14 exactly when L >= 8).
 inline unsigned magnitude_symbol(std::uint64_t a, double& other_bits) {
-  const auto L = static_cast<unsigned>(std::bit_width(a));
-  const unsigned l = std::max(L, 2u) - 2, m = static_cast<unsigned>((a >> l) & 1);
-  const unsigned big = std::min(2 + 2 * l + m, 14 + m);
-  const bool small = a <= 1;
-  double other = 1.0 + l;
+  unsigned L;
+  const unsigned S = tree_symbol(a, L);
+  double other = 1.0 + (std::max(L, 2u) - 2);
   if (L >= kTreeEscapeLength) [[unlikely]] other += 2.0 * std::log2(L - 6.0) + 1.0;
-  other_bits = small ? static_cast<double>(a) : other;
-  return small ? static_cast<unsigned>(a) : big;
+  other_bits = a <= 1 ? static_cast<double>(a) : other;
+  return S;
 }
 // The candidates of coefficient k (ax = |t[k]| in half steps): per quantizer q the values A[q] and B[q], their
 // symbols and their costs without the rate of the symbol (the squared error and lambda times the other bits).
@@ -898,14 +896,14 @@ Fit3 lane_fit(const double* a, const std::int64_t* b, const double* t, std::size
 // the best is kept if it gains more than kSecondMinGain over the first reference alone.
 MOCARC_CLONES SecondReference choose_second_reference(const SegmentDraft& j, std::span<const std::int64_t> qa, unsigned wa,
                                         std::span<const std::pair<std::size_t, std::span<const std::int64_t>>> cands,
-                                        std::span<const std::size_t> likely, double unit) {
+                                        std::span<const std::size_t> likely) {
   SecondReference none;
   if (cands.empty() || qa.empty()) return none;
   const auto& fixed = coefficient_bits_fixed_table();
   const std::size_t N = j.coef.size();
-  const double inv_step = 1.0 / unit;
-  // t: j's coefficients in the units of qa (`unit`: half steps for the final coefficients, spec §3.3), e: its
-  // residual after the first reference alone (filled up to `filled`).
+  const double inv_step = 2.0 / j.step;
+  // t: j's coefficients in the units of qa, the final coefficients' half steps (spec §3.3), e: its residual after
+  // the first reference alone (filled up to `filled`).
   thread_local std::vector<double> t, e;
   thread_local std::vector<std::int64_t> single;
   std::size_t filled = 0;
@@ -1368,7 +1366,7 @@ class MocarcDct final : public Scheme {
           if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !final_q[r].empty() &&
               drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
             cands.emplace_back(r, final_q[r]);
-        second = choose_second_reference(d, ref, d.weight, cands, d.likely, 0.5 * d.step);
+        second = choose_second_reference(d, ref, d.weight, cands, d.likely);
       }
       const std::span<const std::int64_t> ref2 =
           second.r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[second.r]);

@@ -210,6 +210,15 @@ class TreeBandWalk {
   std::size_t next_;
   unsigned group_ = 0;
 };
+// spec §6.2 (version 8): the tree symbol S of a magnitude a, and a's bit length L, without a branch on a <= 1
+// (the encoder's trellis weighs candidates 0, 1, 2, ... in no order a predictor learns): with l = max(L, 2) - 2
+// and m the bit below the leading one, S = min(2 + 2 l + m, 14 + m) for a >= 2 (2 + 2 l >= 14 exactly when L >= 8).
+inline unsigned tree_symbol(std::uint64_t a, unsigned& L) {
+  L = static_cast<unsigned>(std::bit_width(a));
+  const unsigned l = std::max(L, 2u) - 2, m = static_cast<unsigned>((a >> l) & 1);
+  const unsigned big = std::min(2 + 2 * l + m, 2 * kTreeEscapeLength - 2 + m);
+  return a <= 1 ? static_cast<unsigned>(a) : big;
+}
 // spec §6.1 (version 8): the tree's context, band group x row of the context sum.
 inline unsigned tree_context(unsigned band_group, std::uint64_t s) { return band_group * kRestRows + rest_row(s); }
 

@@ -162,14 +162,6 @@ std::uint64_t magnitude(std::int64_t v) {
 
 namespace {
 
-// spec §6.2 (version 8): the tree symbol S of a magnitude a, and a's bit length L.
-[[gnu::always_inline]] inline unsigned tree_symbol(std::uint64_t a, unsigned& L) {
-  L = bit_length(a);
-  if (L < 2) return static_cast<unsigned>(a);
-  const unsigned msb = static_cast<unsigned>((a >> (L - 2)) & 1);
-  return (L >= kTreeEscapeLength ? 2 * kTreeEscapeLength - 2 : 2 + 2 * (L - 2)) + msb;
-}
-
 // spec §4-§6: the symbols of a segment's body, through the range coder (write_segment) or the counter of
 // count_model_bits (version 8, the one mocarc writes).
 template <class Coder>
@@ -608,28 +600,16 @@ MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<con
                             std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
   q.assign(s.coefficients.begin(), s.coefficients.end());
   if (s.half_steps) {
-    // spec §3.3 (version 9): the coded values in half steps, u = 2 d, or by the dependent quantizers. |d| < 2^62,
-    // so |u| < 2^63; |u| >= 2^62 is damaged.
-    std::int64_t* v = q.data();
-    const std::size_t K = q.size();
+    // spec §3.3 (version 9): the coded values in half steps. The state stays 0 (u = 2 d) for the DC and for a
+    // segment without the dependent quantizers. |d| < 2^62, so |u| < 2^63; |u| >= 2^62 is damaged.
+    const unsigned walk = s.dependent ? 3u : 0u;
+    unsigned state = 0;
     std::uint64_t out_of_range = 0;
-    if (K > 0) {
-      v[0] *= 2;
-      out_of_range |= (static_cast<std::uint64_t>(v[0]) + (std::uint64_t{1} << 62)) >> 63;
-    }
-    if (s.dependent) {
-      unsigned state = 0;
-      for (std::size_t k = 1; k < K; ++k) {
-        const std::int64_t d = v[k];
-        v[k] = dependent_value(state, d);
-        state = dependent_next_state(state, d);
-        out_of_range |= (static_cast<std::uint64_t>(v[k]) + (std::uint64_t{1} << 62)) >> 63;
-      }
-    } else {
-      for (std::size_t k = 1; k < K; ++k) {
-        v[k] *= 2;
-        out_of_range |= (static_cast<std::uint64_t>(v[k]) + (std::uint64_t{1} << 62)) >> 63;
-      }
+    for (std::size_t k = 0; k < q.size(); ++k) {
+      const std::int64_t d = q[k];
+      q[k] = dependent_value(state, d);
+      state = k == 0 ? 0u : dependent_next_state(state, d) & walk;
+      out_of_range |= (static_cast<std::uint64_t>(q[k]) + (std::uint64_t{1} << 62)) >> 63;
     }
     if (out_of_range != 0) return verification_error("mocarc-dct segment: coefficient out of range");
   }
