@@ -326,59 +326,165 @@ const std::vector<std::array<double, 16>>& tree_symbol_bits() {
   return table;
 }
 // The tree symbol of magnitude a (spec §6.2) and its other bits (sign, raw bits, an escape's gamma code, roughly).
+// The escape's part, 2 log2(L - 6) + 1 for a bit length L >= 8 and 0 below, is a table (the AVX2 preparation
+// gathers from it).
+const std::array<double, 64>& escape_bits() {
+  static const auto table = [] {
+    std::array<double, 64> t{};
+    for (unsigned L = kTreeEscapeLength; L < 64; ++L) t[L] = 2.0 * std::log2(L - 6.0) + 1.0;
+    return t;
+  }();
+  return table;
+}
 inline unsigned magnitude_symbol(std::uint64_t a, double& other_bits) {
   unsigned L;
   const unsigned S = tree_symbol(a, L);
-  double other = 1.0 + (std::max(L, 2u) - 2);
-  if (L >= kTreeEscapeLength) [[unlikely]] other += 2.0 * std::log2(L - 6.0) + 1.0;
-  other_bits = a <= 1 ? static_cast<double>(a) : other;
+  other_bits = a <= 1 ? static_cast<double>(a) : (1.0 + (std::max(L, 2u) - 2)) + escape_bits()[L];
   return S;
 }
-// The candidates of coefficient k (ax = |t[k]| in half steps): per quantizer q the values A[q] and B[q], their
-// symbols and their costs without the rate of the symbol (the squared error and lambda times the other bits).
-struct TrellisCandidates {
-  std::uint64_t A[2], B[2];
-  unsigned SA[2], SB[2];
-  double fA[2], fB[2], f0;
+// The candidates of the coefficients k = 1 .. M - 1, per quantizer q: its even value E and its odd value O
+// nearest |t[k]| (in half steps ax = |t[k]| / h, quantizer 0 gives 2j, quantizer 1 gives 2j - 1), their tree
+// symbols, and their costs without the symbol's rate: the squared error plus lambda times the other bits. f0 is
+// the zero's squared error. The values depend on t[k] alone, not on the state, so they are prepared before the
+// search, four coefficients at a time with AVX2.
+struct TrellisPrep {
+  std::vector<double> fE[2], fO[2], f0;
+  std::vector<std::uint64_t> E[2], O[2];
+  std::vector<std::uint32_t> SE[2], SO[2];
+  void resize(std::size_t M) {
+    for (unsigned q = 0; q < 2; ++q) {
+      fE[q].resize(M);
+      fO[q].resize(M);
+      E[q].resize(M);
+      O[q].resize(M);
+      SE[q].resize(M);
+      SO[q].resize(M);
+    }
+    f0.resize(M);
+  }
 };
-inline void trellis_candidates(double ax, double h2, double lam, TrellisCandidates& c) {
+// Coefficient k's candidates: quantizer 0 (states 0, 1) has A = j0 (2 j0 half steps) and B = j0 + 1; quantizer 1
+// (states 2, 3) has A = max(j1, 1) (2 A - 1) and B = A + 1. A = 0 for quantizer 0 repeats the zero, harmlessly.
+inline void trellis_candidates(double ax, double h2, double lam, TrellisPrep& p, std::size_t k) {
   const auto j0 = static_cast<std::uint64_t>(std::min(ax * 0.5, kMaxLevel));
   const auto j1 = static_cast<std::uint64_t>(std::min((ax + 1.0) * 0.5, kMaxLevel));
-  // quantizer 0 (states 0, 1): A = j0 (2 j0 half steps), B = j0 + 1; quantizer 1 (states 2, 3): A = max(j1, 1)
-  // (2 A - 1), B = A + 1. A = 0 for quantizer 0 repeats the zero, which is harmless.
-  c.A[0] = j0;
-  c.B[0] = j0 + 1;
-  c.A[1] = std::max<std::uint64_t>(j1, 1);
-  c.B[1] = c.A[1] + 1;
+  const std::uint64_t A[2] = {j0, std::max<std::uint64_t>(j1, 1)};
   for (unsigned q = 0; q < 2; ++q) {
+    const std::uint64_t B = A[q] + 1;
     double oa, ob;
-    c.SA[q] = magnitude_symbol(c.A[q], oa);
-    c.SB[q] = magnitude_symbol(c.B[q], ob);
-    const double ra = c.A[q] == 0 ? 0.0 : 2.0 * static_cast<double>(c.A[q]) - q, rb = 2.0 * static_cast<double>(c.B[q]) - q;
-    c.fA[q] = (ax - ra) * (ax - ra) * h2 + lam * oa;
-    c.fB[q] = (ax - rb) * (ax - rb) * h2 + lam * ob;
+    const unsigned sa = magnitude_symbol(A[q], oa), sb = magnitude_symbol(B, ob);
+    const double ra = A[q] == 0 ? 0.0 : 2.0 * static_cast<double>(A[q]) - q, rb = 2.0 * static_cast<double>(B) - q;
+    const double fa = (ax - ra) * (ax - ra) * h2 + lam * oa, fb = (ax - rb) * (ax - rb) * h2 + lam * ob;
+    const bool a_even = (A[q] & 1) == 0;
+    p.E[q][k] = a_even ? A[q] : B;
+    p.O[q][k] = a_even ? B : A[q];
+    p.SE[q][k] = a_even ? sa : sb;
+    p.SO[q][k] = a_even ? sb : sa;
+    p.fE[q][k] = a_even ? fa : fb;
+    p.fO[q][k] = a_even ? fb : fa;
   }
-  c.f0 = ax * ax * h2;
+  p.f0[k] = ax * ax * h2;
+}
+// The tree symbols and other bits (magnitude_symbol) of four levels a, exact integers with 0 <= a < 2^52.
+[[gnu::target("avx2")]] inline __m256i magnitude_symbols_avx2(__m256d a, const double* esc, __m256d& other) {
+  const __m256i two52_bits = _mm256_castpd_si256(_mm256_set1_pd(0x1p52)), one = _mm256_set1_epi64x(1),
+                fourteen = _mm256_set1_epi64x(2 * kTreeEscapeLength - 2);
+  const __m256i bits = _mm256_castpd_si256(a);
+  const __m256i e = _mm256_sub_epi64(_mm256_srli_epi64(bits, 52), _mm256_set1_epi64x(1023));  // L - 1 for a >= 1
+  const __m256i m = _mm256_and_si256(_mm256_srli_epi64(bits, 51), one);
+  const __m256i e2 = _mm256_add_epi64(e, e);
+  const __m256i big = _mm256_add_epi64(_mm256_blendv_epi8(fourteen, e2, _mm256_cmpgt_epi64(fourteen, e2)), m);
+  const __m256i ai = _mm256_sub_epi64(_mm256_castpd_si256(_mm256_add_pd(a, _mm256_set1_pd(0x1p52))), two52_bits);
+  const __m256i small = _mm256_cmpgt_epi64(_mm256_set1_epi64x(2), ai);  // a <= 1
+  // L - 2 = e - 1 as a double, and the escape's bits by L = e + 1
+  const __m256i L = _mm256_add_epi64(e, one);
+  const __m256i Lc = _mm256_blendv_epi8(L, _mm256_setzero_si256(), small);
+  const __m256d l = _mm256_sub_pd(_mm256_castsi256_pd(_mm256_or_si256(_mm256_sub_epi64(L, _mm256_set1_epi64x(2)), two52_bits)),
+                                  _mm256_set1_pd(0x1p52));
+  const __m256d ex = _mm256_i64gather_pd(esc, Lc, 8);
+  other = _mm256_blendv_pd(_mm256_add_pd(_mm256_add_pd(_mm256_set1_pd(1.0), l), ex), a, _mm256_castsi256_pd(small));
+  return _mm256_blendv_epi8(big, ai, small);
+}
+// The low 32 bits of four 64-bit lanes to dst.
+[[gnu::target("avx2")]] inline void store_low_words_avx2(std::uint32_t* dst, __m256i s) {
+  const __m128i lo = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(s, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(dst), lo);
+}
+// trellis_candidates for k = 1 .. M - 1, four at a time in AVX2 where the values allow: the same operations in
+// the same order, so the same doubles. The levels are doubles, exact as integers while ax < 2^51 (a group with a
+// larger value goes through trellis_candidates); a level's bit length and the bit below its leading one are its
+// exponent and its first fraction bit.
+[[gnu::target("avx2")]] void trellis_prepare_avx2(const double* t, std::size_t M, double inv_h, double h2, double lam,
+                                                  TrellisPrep& p) {
+  const __m256d vinv = _mm256_set1_pd(inv_h), vh2 = _mm256_set1_pd(h2), vlam = _mm256_set1_pd(lam),
+                half = _mm256_set1_pd(0.5), one = _mm256_set1_pd(1.0), two = _mm256_set1_pd(2.0),
+                zero = _mm256_setzero_pd(), two52 = _mm256_set1_pd(0x1p52), limit = _mm256_set1_pd(0x1p51),
+                abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
+  const __m256i two52_bits = _mm256_castpd_si256(two52), one_i = _mm256_set1_epi64x(1);
+  const double* esc = escape_bits().data();
+  std::size_t k = 1;
+  for (; k + 4 <= M; k += 4) {
+    const __m256d ax = _mm256_mul_pd(_mm256_and_pd(_mm256_loadu_pd(t + k), abs_mask), vinv);
+    if (_mm256_movemask_pd(_mm256_cmp_pd(ax, limit, _CMP_NLT_UQ)) != 0) [[unlikely]] {
+      for (std::size_t i = k; i < k + 4; ++i) trellis_candidates(std::fabs(t[i]) * inv_h, h2, lam, p, i);
+      continue;
+    }
+    const __m256d j0 = _mm256_floor_pd(_mm256_mul_pd(ax, half));
+    const __m256d j1 = _mm256_floor_pd(_mm256_mul_pd(_mm256_add_pd(ax, one), half));
+    const __m256d A[2] = {j0, _mm256_max_pd(j1, one)};
+    for (unsigned q = 0; q < 2; ++q) {
+      const __m256d B = _mm256_add_pd(A[q], one);
+      __m256d oa, ob;
+      const __m256i sa = magnitude_symbols_avx2(A[q], esc, oa), sb = magnitude_symbols_avx2(B, esc, ob);
+      const __m256d qd = _mm256_set1_pd(static_cast<double>(q));
+      const __m256d ra = _mm256_andnot_pd(_mm256_cmp_pd(A[q], zero, _CMP_EQ_OQ), _mm256_sub_pd(_mm256_mul_pd(two, A[q]), qd));
+      const __m256d rb = _mm256_sub_pd(_mm256_mul_pd(two, B), qd);
+      const __m256d da = _mm256_sub_pd(ax, ra), db = _mm256_sub_pd(ax, rb);
+      const __m256d fa = _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(da, da), vh2), _mm256_mul_pd(vlam, oa));
+      const __m256d fb = _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(db, db), vh2), _mm256_mul_pd(vlam, ob));
+      const __m256i ai = _mm256_sub_epi64(_mm256_castpd_si256(_mm256_add_pd(A[q], two52)), two52_bits);
+      const __m256i bi = _mm256_add_epi64(ai, one_i);
+      const __m256i odd_a = _mm256_sub_epi64(_mm256_setzero_si256(), _mm256_and_si256(ai, one_i));  // all ones if A odd
+      const __m256d odd_ad = _mm256_castsi256_pd(odd_a);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(p.E[q].data() + k), _mm256_blendv_epi8(ai, bi, odd_a));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(p.O[q].data() + k), _mm256_blendv_epi8(bi, ai, odd_a));
+      store_low_words_avx2(p.SE[q].data() + k, _mm256_blendv_epi8(sa, sb, odd_a));
+      store_low_words_avx2(p.SO[q].data() + k, _mm256_blendv_epi8(sb, sa, odd_a));
+      _mm256_storeu_pd(p.fE[q].data() + k, _mm256_blendv_pd(fa, fb, odd_ad));
+      _mm256_storeu_pd(p.fO[q].data() + k, _mm256_blendv_pd(fb, fa, odd_ad));
+    }
+    _mm256_storeu_pd(p.f0.data() + k, _mm256_mul_pd(_mm256_mul_pd(ax, ax), vh2));
+  }
+  for (; k < M; ++k) trellis_candidates(std::fabs(t[k]) * inv_h, h2, lam, p, k);
 }
 // dependent_quantize's search with the four states in the four lanes of AVX2 registers: the same sums in the same
 // order and the same comparisons, so the same values (MocarcDct.VectorLoopsMakeTheScalarBytes). The contexts' rows
-// come from the context sum's float exponent and the bit below its leading one (exact below 2^24).
-[[gnu::target("avx2")]] void dependent_search_avx2(const double* t, std::size_t M, std::size_t N, double inv_h, double h2,
-                                                   double lam, const double* rate, std::array<std::uint64_t, 4>* level,
-                                                   std::uint8_t* from, double* final_cost) {
-  __m256d cost = _mm256_setr_pd(0.0, 1e300, 1e300, 1e300);
-  __m128i h0 = _mm_setzero_si128(), h1 = h0, h2v = h0, h3 = h0;  // lane = state: |d| at k-1 .. k-4
-  const __m128i one = _mm_set1_epi32(1), two = _mm_set1_epi32(2), bias = _mm_set1_epi32(127),
-                last_row = _mm_set1_epi32(static_cast<int>(kRestRows) - 1);
-  const __m256i cap64 = _mm256_set1_epi64x(1 << 20);
-  const __m128i base_x = _mm_setr_epi32(0, 2, 0, 2);
-  static constexpr std::uint8_t kSpread[16] = {0x00, 0x01, 0x04, 0x05, 0x10, 0x11, 0x14, 0x15,
-                                               0x40, 0x41, 0x44, 0x45, 0x50, 0x51, 0x54, 0x55};
-  TreeBandWalk walk(N);
-  TrellisCandidates c;
-  for (std::size_t k = 1; k < M; ++k) {
+// come from the context sum's float exponent and the bit below its leading one (exact below 2^24). One step per
+// coefficient k = 1, 2, ...: each step waits for the one before it (the costs, and the contexts that the
+// survivors' values give), so two segments' searches run as two interleaved chains (dependent_search2_avx2).
+struct SearchLanes {
+  const TrellisPrep* c;
+  std::size_t M;
+  const double* rate;
+  std::array<std::uint64_t, 4>* level;
+  std::uint8_t* from;
+  TreeBandWalk walk;
+  __m256d cost;
+  __m128i h0, h1, h2v, h3;  // lane = state: |d| at k-1 .. k-4
+
+  [[gnu::target("avx2"), gnu::always_inline]] inline void start() {
+    cost = _mm256_setr_pd(0.0, 1e300, 1e300, 1e300);
+    h0 = h1 = h2v = h3 = _mm_setzero_si128();
+  }
+  [[gnu::target("avx2"), gnu::always_inline]] inline void step(std::size_t k) {
+    const __m128i one = _mm_set1_epi32(1), two = _mm_set1_epi32(2), bias = _mm_set1_epi32(127),
+                  last_row = _mm_set1_epi32(static_cast<int>(kRestRows) - 1);
+    const __m256i cap64 = _mm256_set1_epi64x(1 << 20);
+    const __m128i base_x = _mm_setr_epi32(0, 2, 0, 2);
+    static constexpr std::uint8_t kSpread[16] = {0x00, 0x01, 0x04, 0x05, 0x10, 0x11, 0x14, 0x15,
+                                                 0x40, 0x41, 0x44, 0x45, 0x50, 0x51, 0x54, 0x55};
+    const TrellisPrep& p = *c;
     const unsigned g = walk.at(k);
-    trellis_candidates(std::fabs(t[k]) * inv_h, h2, lam, c);
     // the context sum and its row per state (spec §6.1)
     const __m128i sum = _mm_add_epi32(h0, _mm_srli_epi32(_mm_add_epi32(_mm_add_epi32(_mm_add_epi32(h1, h2v), h3), one), 1));
     const __m128i fb = _mm_castps_si128(_mm_cvtepi32_ps(sum));
@@ -393,17 +499,16 @@ inline void trellis_candidates(double ax, double h2, double lam, TrellisCandidat
     const double* r1 = rate + _mm_extract_epi32(idx, 1);
     const double* r2 = rate + _mm_extract_epi32(idx, 2);
     const double* r3 = rate + _mm_extract_epi32(idx, 3);
+    const unsigned se0 = p.SE[0][k], se1 = p.SE[1][k], so0 = p.SO[0][k], so1 = p.SO[1][k];
     const __m256d rz = _mm256_setr_pd(r0[0], r1[0], r2[0], r3[0]);
-    const __m256d ra = _mm256_setr_pd(r0[c.SA[0]], r1[c.SA[0]], r2[c.SA[1]], r3[c.SA[1]]);
-    const __m256d rb = _mm256_setr_pd(r0[c.SB[0]], r1[c.SB[0]], r2[c.SB[1]], r3[c.SB[1]]);
-    const __m256d fa = _mm256_setr_pd(c.fA[0], c.fA[0], c.fA[1], c.fA[1]), fbv = _mm256_setr_pd(c.fB[0], c.fB[0], c.fB[1], c.fB[1]);
-    const __m256d jz = _mm256_add_pd(_mm256_add_pd(cost, _mm256_set1_pd(c.f0)), rz);
-    const __m256d ja = _mm256_add_pd(_mm256_add_pd(cost, fa), ra), jb = _mm256_add_pd(_mm256_add_pd(cost, fbv), rb);
-    const bool e0 = (c.A[0] & 1) == 0, e1 = (c.A[1] & 1) == 0;
-    const __m256d a_even = _mm256_castsi256_pd(_mm256_setr_epi64x(e0 ? -1 : 0, e0 ? -1 : 0, e1 ? -1 : 0, e1 ? -1 : 0));
-    const __m256d je = _mm256_blendv_pd(jb, ja, a_even), jo = _mm256_blendv_pd(ja, jb, a_even);
-    const auto de0 = static_cast<long long>(e0 ? c.A[0] : c.B[0]), de1 = static_cast<long long>(e1 ? c.A[1] : c.B[1]);
-    const auto do0 = static_cast<long long>(e0 ? c.B[0] : c.A[0]), do1 = static_cast<long long>(e1 ? c.B[1] : c.A[1]);
+    const __m256d re = _mm256_setr_pd(r0[se0], r1[se0], r2[se1], r3[se1]);
+    const __m256d ro = _mm256_setr_pd(r0[so0], r1[so0], r2[so1], r3[so1]);
+    const __m256d fe = _mm256_setr_pd(p.fE[0][k], p.fE[0][k], p.fE[1][k], p.fE[1][k]);
+    const __m256d fo = _mm256_setr_pd(p.fO[0][k], p.fO[0][k], p.fO[1][k], p.fO[1][k]);
+    const __m256d jz = _mm256_add_pd(_mm256_add_pd(cost, _mm256_set1_pd(p.f0[k])), rz);
+    const __m256d je = _mm256_add_pd(_mm256_add_pd(cost, fe), re), jo = _mm256_add_pd(_mm256_add_pd(cost, fo), ro);
+    const auto de0 = static_cast<long long>(p.E[0][k]), de1 = static_cast<long long>(p.E[1][k]);
+    const auto do0 = static_cast<long long>(p.O[0][k]), do1 = static_cast<long long>(p.O[1][k]);
     const __m256d zero = _mm256_cmp_pd(jz, je, _CMP_LE_OQ);
     const __m256d even = _mm256_blendv_pd(je, jz, zero), odd = jo;
     const __m256d even_d = _mm256_andnot_pd(zero, _mm256_castsi256_pd(_mm256_setr_epi64x(de0, de0, de1, de1)));
@@ -413,11 +518,11 @@ inline void trellis_candidates(double ax, double h2, double lam, TrellisCandidat
     const __m256d Y = _mm256_blend_pd(_mm256_permute4x64_pd(odd, 0xDD), _mm256_permute4x64_pd(even, 0xDD), 0xC);
     const __m256d Xd = _mm256_blend_pd(_mm256_permute4x64_pd(even_d, 0x88), _mm256_permute4x64_pd(odd_d, 0x88), 0xC);
     const __m256d Yd = _mm256_blend_pd(_mm256_permute4x64_pd(odd_d, 0xDD), _mm256_permute4x64_pd(even_d, 0xDD), 0xC);
-    const __m256d p = _mm256_cmp_pd(Y, X, _CMP_LT_OQ);
-    cost = _mm256_blendv_pd(X, Y, p);
-    const __m256i nd = _mm256_castpd_si256(_mm256_blendv_pd(Xd, Yd, p));
+    const __m256d pm_v = _mm256_cmp_pd(Y, X, _CMP_LT_OQ);
+    cost = _mm256_blendv_pd(X, Y, pm_v);
+    const __m256i nd = _mm256_castpd_si256(_mm256_blendv_pd(Xd, Yd, pm_v));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(level[k].data()), nd);
-    const int pm = _mm256_movemask_pd(p);
+    const int pm = _mm256_movemask_pd(pm_v);
     from[k] = static_cast<std::uint8_t>(0x88 + kSpread[pm]);
     // the survivors' histories: lane s from lane pr[s] = base + p
     const __m128i pr = _mm_add_epi32(base_x, _mm_setr_epi32(pm & 1, (pm >> 1) & 1, (pm >> 2) & 1, (pm >> 3) & 1));
@@ -431,84 +536,161 @@ inline void trellis_candidates(double ax, double h2, double lam, TrellisCandidat
     h2v = n2;
     h3 = n3;
   }
-  _mm256_storeu_pd(final_cost, cost);
+};
+// One segment's search, its lanes a local (in registers: through the caller's reference they went to memory
+// at every step).
+[[gnu::target("avx2")]] void dependent_search_avx2(const SearchLanes& in, double* final_cost) {
+  SearchLanes a = in;
+  a.start();
+  for (std::size_t k = 1; k < a.M; ++k) a.step(k);
+  _mm256_storeu_pd(final_cost, a.cost);
   _mm256_zeroupper();
 }
-MOCARC_CLONES void dependent_quantize(std::span<const double> t, std::size_t N, double step, std::vector<std::int64_t>& d,
-                                      std::vector<double>& ecoef) {
-  const std::size_t M = t.size();  // values k >= M are 0
-  d.assign(M, 0);
-  ecoef.assign(t.begin(), t.end());
-  if (M == 0) return;
-  d[0] = quantize(t[0] / step, true);
-  const double h = 0.5 * step, inv_h = 1.0 / h, h2 = h * h, lam = kTrellisLambda * step * step;
-  thread_local std::vector<std::array<double, 16>> rate;  // lambda step^2 times the tree symbol's bits
-  thread_local double rate_lam = -1;
-  if (lam != rate_lam) {
-    const auto& bits = tree_symbol_bits();
-    rate.resize(kTreeContexts);
-    for (unsigned c = 0; c < kTreeContexts; ++c)
-      for (unsigned S = 0; S < 16; ++S) rate[c][S] = lam * bits[c][S];
-    rate_lam = lam;
+// Two segments' searches, their steps interleaved: the two chains overlap in the CPU.
+[[gnu::target("avx2")]] void dependent_search2_avx2(const SearchLanes& in_a, double* cost_a, const SearchLanes& in_b,
+                                                    double* cost_b) {
+  SearchLanes a = in_a, b = in_b;
+  a.start();
+  b.start();
+  const std::size_t m = std::min(a.M, b.M);
+  std::size_t k = 1;
+  for (; k < m; ++k) {
+    a.step(k);
+    b.step(k);
   }
-  thread_local std::vector<std::array<std::uint64_t, 4>> level;  // |d| reaching each state at k
-  thread_local std::vector<std::uint8_t> from;                   // each state's predecessor at k, 2 bits each
-  level.resize(M);
-  from.resize(M);
-  double cost[4] = {0.0, 1e300, 1e300, 1e300};
-  if (have_avx2()) {
-    dependent_search_avx2(t.data(), M, N, inv_h, h2, lam, rate[0].data(), level.data(), from.data(), cost);
+  for (std::size_t j = k; j < a.M; ++j) a.step(j);
+  for (std::size_t j = k; j < b.M; ++j) b.step(j);
+  _mm256_storeu_pd(cost_a, a.cost);
+  _mm256_storeu_pd(cost_b, b.cost);
+  _mm256_zeroupper();
+}
+// One segment's search (dependent_quantize): its targets t (the first M values of a transform of length N; the
+// values k >= M are 0) and step; its results d and ecoef; its working arrays.
+struct TrellisJob {
+  std::vector<double> t;
+  std::size_t N = 0;
+  double step = 0;
+  std::vector<std::int64_t> d;
+  std::vector<double> ecoef;
+  TrellisPrep prep;
+  std::vector<std::array<std::uint64_t, 4>> level;  // |d| reaching each state at k
+  std::vector<std::uint8_t> from;                   // each state's predecessor at k, 2 bits each
+  const double* rate = nullptr;
+  double cost[4] = {};
+};
+// lambda step^2 times the tree symbols' bits, by context (16 per row), for the lambdas of up to two searches at
+// once: `keep` is a table in use that must not be replaced.
+const double* trellis_rates(double lam, const double* keep) {
+  struct Table {
+    double lam = -1;
+    std::vector<std::array<double, 16>> rate;
+  };
+  thread_local Table tables[2];
+  for (Table& t : tables)
+    if (t.lam == lam) return t.rate[0].data();
+  Table& t = tables[0].rate.empty() || tables[0].rate[0].data() != keep ? tables[0] : tables[1];
+  const auto& bits = tree_symbol_bits();
+  t.rate.resize(kTreeContexts);
+  for (unsigned c = 0; c < kTreeContexts; ++c)
+    for (unsigned S = 0; S < 16; ++S) t.rate[c][S] = lam * bits[c][S];
+  t.lam = lam;
+  return t.rate[0].data();
+}
+// The search without AVX2.
+void dependent_search_scalar(TrellisJob& j) {
+  const std::size_t M = j.t.size();
+  const TrellisPrep& c = j.prep;
+  double* cost = j.cost;
+  std::uint32_t hist[4][4] = {};  // per state: |d| at k-1 .. k-4 on its survivor path (min 2^20, spec §6.1)
+  TreeBandWalk walk(j.N);
+  for (std::size_t k = 1; k < M; ++k) {
+    const unsigned g = walk.at(k);
+    double even[4], odd[4];
+    std::uint64_t even_d[4], odd_d[4];
+    for (unsigned st = 0; st < 4; ++st) {
+      const std::uint32_t* hh = hist[st];
+      const std::uint64_t sum = hh[0] + (std::uint64_t{hh[1]} + hh[2] + hh[3] + 1) / 2;
+      const double* r = j.rate + 16 * tree_context(g, sum);
+      const unsigned q = st >> 1;
+      const double jz = cost[st] + c.f0[k] + r[0], je = cost[st] + c.fE[q][k] + r[c.SE[q][k]];
+      const bool zero = jz <= je;
+      even[st] = zero ? jz : je;
+      even_d[st] = zero ? 0 : c.E[q][k];
+      odd[st] = cost[st] + c.fO[q][k] + r[c.SO[q][k]];
+      odd_d[st] = c.O[q][k];
+    }
+    const bool p0 = odd[1] < even[0], p1 = odd[3] < even[2], p2 = even[1] < odd[0], p3 = even[3] < odd[2];
+    const double nc[4] = {p0 ? odd[1] : even[0], p1 ? odd[3] : even[2], p2 ? even[1] : odd[0], p3 ? even[3] : odd[2]};
+    const std::uint64_t nd[4] = {p0 ? odd_d[1] : even_d[0], p1 ? odd_d[3] : even_d[2], p2 ? even_d[1] : odd_d[0],
+                                 p3 ? even_d[3] : odd_d[2]};
+    const unsigned pr[4] = {p0 ? 1u : 0u, p1 ? 3u : 2u, p2 ? 1u : 0u, p3 ? 3u : 2u};
+    std::uint32_t nh[4][4];
+    for (unsigned st = 0; st < 4; ++st) {
+      const std::uint32_t* hh = hist[pr[st]];
+      nh[st][0] = static_cast<std::uint32_t>(std::min<std::uint64_t>(nd[st], 1u << 20));
+      nh[st][1] = hh[0];
+      nh[st][2] = hh[1];
+      nh[st][3] = hh[2];
+      cost[st] = nc[st];
+      j.level[k][st] = nd[st];
+    }
+    j.from[k] = static_cast<std::uint8_t>(pr[0] | pr[1] << 2 | pr[2] << 4 | pr[3] << 6);
+    std::memcpy(hist, nh, sizeof hist);
+  }
+}
+// The searches of one or two segments (jobs[1] may be null): their values d and ecoef. With AVX2 the two run
+// interleaved (dependent_search2_avx2): in the bench's encode at 0.5 mm one search took 19 % of the time, and a
+// second one beside it, on the same values, added 1.3 % (bench/README.md, twentieth session).
+MOCARC_CLONES void dependent_quantize(TrellisJob* const jobs[2]) {
+  const bool avx2 = have_avx2();
+  TrellisJob* run[2] = {nullptr, nullptr};  // the jobs with something to search
+  unsigned n_run = 0;
+  const double* keep = nullptr;
+  for (unsigned i = 0; i < 2; ++i) {
+    TrellisJob* j = jobs[i];
+    if (!j) continue;
+    const std::size_t M = j->t.size();
+    j->d.assign(M, 0);
+    j->ecoef.assign(j->t.begin(), j->t.end());
+    if (M == 0) continue;
+    j->d[0] = quantize(j->t[0] / j->step, true);
+    const double h = 0.5 * j->step, inv_h = 1.0 / h, h2 = h * h, lam = kTrellisLambda * j->step * j->step;
+    j->rate = keep = trellis_rates(lam, keep);
+    j->level.resize(M);
+    j->from.resize(M);
+    j->prep.resize(M);
+    j->cost[0] = 0.0;
+    j->cost[1] = j->cost[2] = j->cost[3] = 1e300;
+    if (avx2) {
+      trellis_prepare_avx2(j->t.data(), M, inv_h, h2, lam, j->prep);
+    } else {
+      for (std::size_t k = 1; k < M; ++k) trellis_candidates(std::fabs(j->t[k]) * inv_h, h2, lam, j->prep, k);
+    }
+    run[n_run++] = j;
+  }
+  auto lanes = [](TrellisJob& j) {
+    return SearchLanes{&j.prep, j.t.size(), j.rate, j.level.data(), j.from.data(), TreeBandWalk(j.N), {}, {}, {}, {}, {}};
+  };
+  if (avx2 && n_run == 2) {
+    dependent_search2_avx2(lanes(*run[0]), run[0]->cost, lanes(*run[1]), run[1]->cost);
   } else {
-    std::uint32_t hist[4][4] = {};  // per state: |d| at k-1 .. k-4 on its survivor path (min 2^20, spec §6.1)
-    TreeBandWalk walk(N);
-    TrellisCandidates c;
-    for (std::size_t k = 1; k < M; ++k) {
-      const unsigned g = walk.at(k);
-      trellis_candidates(std::fabs(t[k]) * inv_h, h2, lam, c);
-      double even[4], odd[4];
-      std::uint64_t even_d[4], odd_d[4];
-      for (unsigned st = 0; st < 4; ++st) {
-        const std::uint32_t* hh = hist[st];
-        const std::uint64_t sum = hh[0] + (std::uint64_t{hh[1]} + hh[2] + hh[3] + 1) / 2;
-        const double* r = rate[tree_context(g, sum)].data();
-        const unsigned q = st >> 1;
-        const double jz = cost[st] + c.f0 + r[0], ja = cost[st] + c.fA[q] + r[c.SA[q]], jb = cost[st] + c.fB[q] + r[c.SB[q]];
-        const bool a_even = (c.A[q] & 1) == 0;
-        const double je = a_even ? ja : jb;
-        const std::uint64_t de = a_even ? c.A[q] : c.B[q];
-        const bool zero = jz <= je;
-        even[st] = zero ? jz : je;
-        even_d[st] = zero ? 0 : de;
-        odd[st] = a_even ? jb : ja;
-        odd_d[st] = a_even ? c.B[q] : c.A[q];
-      }
-      const bool p0 = odd[1] < even[0], p1 = odd[3] < even[2], p2 = even[1] < odd[0], p3 = even[3] < odd[2];
-      const double nc[4] = {p0 ? odd[1] : even[0], p1 ? odd[3] : even[2], p2 ? even[1] : odd[0], p3 ? even[3] : odd[2]};
-      const std::uint64_t nd[4] = {p0 ? odd_d[1] : even_d[0], p1 ? odd_d[3] : even_d[2], p2 ? even_d[1] : odd_d[0],
-                                   p3 ? even_d[3] : odd_d[2]};
-      const unsigned pr[4] = {p0 ? 1u : 0u, p1 ? 3u : 2u, p2 ? 1u : 0u, p3 ? 3u : 2u};
-      std::uint32_t nh[4][4];
-      for (unsigned st = 0; st < 4; ++st) {
-        const std::uint32_t* hh = hist[pr[st]];
-        nh[st][0] = static_cast<std::uint32_t>(std::min<std::uint64_t>(nd[st], 1u << 20));
-        nh[st][1] = hh[0];
-        nh[st][2] = hh[1];
-        nh[st][3] = hh[2];
-        cost[st] = nc[st];
-        level[k][st] = nd[st];
-      }
-      from[k] = static_cast<std::uint8_t>(pr[0] | pr[1] << 2 | pr[2] << 4 | pr[3] << 6);
-      std::memcpy(hist, nh, sizeof hist);
+    for (unsigned i = 0; i < n_run; ++i) {
+      if (avx2) dependent_search_avx2(lanes(*run[i]), run[i]->cost);
+      else dependent_search_scalar(*run[i]);
     }
   }
-  unsigned st = static_cast<unsigned>(std::min_element(cost, cost + 4) - cost);
-  for (std::size_t k = M; k-- > 1;) {
-    const auto a = static_cast<std::int64_t>(level[k][st]);
-    const std::int64_t v = t[k] < 0 ? -a : a;
-    const unsigned prev = (from[k] >> (2 * st)) & 3;
-    d[k] = v;
-    ecoef[k] = t[k] - static_cast<double>(dependent_value(prev, v)) * h + static_cast<double>(v) * step;
-    st = prev;
+  for (unsigned i = 0; i < n_run; ++i) {
+    TrellisJob& j = *run[i];
+    const double h = 0.5 * j.step;
+    unsigned st = static_cast<unsigned>(std::min_element(j.cost, j.cost + 4) - j.cost);
+    for (std::size_t k = j.t.size(); k-- > 1;) {
+      const auto a = static_cast<std::int64_t>(j.level[k][st]);
+      const std::int64_t v = j.t[k] < 0 ? -a : a;
+      const unsigned prev = (j.from[k] >> (2 * st)) & 3;
+      j.d[k] = v;
+      j.ecoef[k] = j.t[k] - static_cast<double>(dependent_value(prev, v)) * h + static_cast<double>(v) * j.step;
+      st = prev;
+    }
   }
 }
 
@@ -1163,22 +1345,23 @@ MOCARC_CLONES void find_corrections(std::span<const double> x, std::span<const d
 // kept (the study's count; corrections are not coefficients). What the decoder makes of the segment (the same
 // reconstruct() and add_corrections() on the same symbols) goes to `decoded` if it is not empty (n values),
 // and is measured into `stats` if it is not null (frames from f0, axis for the weights).
-MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const double> x, std::span<const std::uint8_t> valid,
-                           std::span<const std::int64_t> ref, const SecondReference& second,
-                           std::span<const std::int64_t> ref2, unsigned bound_shift, unsigned step_code, double base_bound, std::vector<std::uint8_t>& out,
-                           std::vector<std::int64_t>& q, std::span<double> decoded, SegmentStats* stats,
-                           std::size_t f0, unsigned axis, const CorrectionModels* ref_models, CorrectionModels* final_models,
-                           std::array<std::size_t, 2>& references) {
-  q.clear();
-  references = {kNoReference, kNoReference};
-  if (d.all_gap) {
-    out.push_back(kAllGapSegment);
-    std::fill(decoded.begin(), decoded.end(), 0.0);  // spec §3: gaps decode as 0
-    if (stats) *stats = {};
-    return 0;
-  }
-  const std::size_t n = d.n, N = d.coef.size();
+// A segment between encode_segment_plan, the search (dependent_quantize) and encode_segment_finish: the symbols
+// of the coding chosen and the search's job. Planned in pairs, two segments' searches run together.
+struct SegmentInFlight {
   SegmentSymbols s;
+  TrellisJob job;
+};
+
+// Encoding a drafted segment, first part: chooses its coding (direct, or predicted from one or two references)
+// and sets up the search over its values. ref: the reference's coded coefficients if d.reference is set.
+MOCARC_CLONES void encode_segment_plan(const SegmentDraft& d, std::span<const std::int64_t> ref, const SecondReference& second,
+                                       std::span<const std::int64_t> ref2, unsigned bound_shift, unsigned step_code,
+                                       SegmentInFlight& f) {
+  f.job.t.clear();
+  if (d.all_gap) return;
+  const std::size_t n = d.n, N = d.coef.size();
+  SegmentSymbols& s = f.s;
+  s = SegmentSymbols{};
   s.bound_shift = bound_shift;
   s.step_code = step_code;
   s.coefficients = d.qd;
@@ -1226,26 +1409,54 @@ MOCARC_CLONES std::size_t encode_segment(const SegmentDraft& d, std::span<const 
   // The chosen coding's values by the trellis (spec §3.3, §8) over the coefficients below its estimate's cutoff
   // and the references' length. The estimates above, which chose the coding, quantize each value alone in whole
   // steps; searching in each of them as well made the same bytes at half the speed (bench/README.md).
+  const std::span<const std::int64_t> r1 = s.reference == kNoReference ? std::span<const std::int64_t>() : ref;
+  const std::span<const std::int64_t> r2 = s.reference2 == kNoReference ? std::span<const std::int64_t>() : ref2;
+  const std::size_t P = std::min(N, std::max(r1.size(), r2.size()));
+  // The search covers the prediction's length and a little beyond the estimate's cutoff; above, the values
+  // are j's own coefficients, whose energy (d.tail) the cutoff model counts as dropped.
+  const std::size_t M = std::min(N, std::max({P, s.coefficients.size(), d.direct.k}) + kTrellisMargin);
+  std::vector<double>& t = f.job.t;
+  t.assign(d.coef.begin(), d.coef.begin() + static_cast<std::ptrdiff_t>(M));
+  for (std::size_t k = 0; k < P; ++k) {
+    const std::int64_t a = k < r1.size() ? r1[k] : 0, b = k < r2.size() ? r2[k] : 0;
+    t[k] -= (r2.empty() ? predict_coefficient_double(a, s.weight)
+                        : static_cast<double>(predict_coefficient(a, s.weight, b, s.weight2))) * half;
+  }
+  f.job.N = N;
+  f.job.step = d.step;
+}
+
+// Encoding a drafted segment, last part, after its search: the values' cutoff, the corrections and the bytes, whose
+// decode is within the segment's bound of x (the channel's n samples of the block, as recorded: only the valid
+// ones are read) on valid samples. Returns the number of non-zero coefficients kept (the study's count;
+// corrections are not coefficients). What the decoder makes of the segment (the same reconstruct() and
+// add_corrections() on the same symbols) goes to `decoded` if it is not empty (n values), and is measured into
+// `stats` if it is not null (frames from f0, axis for the weights).
+MOCARC_CLONES std::size_t encode_segment_finish(const SegmentDraft& d, std::span<const double> x, std::span<const std::uint8_t> valid,
+                                                std::span<const std::int64_t> ref, std::span<const std::int64_t> ref2,
+                                                double base_bound, std::vector<std::uint8_t>& out, std::vector<std::int64_t>& q,
+                                                std::span<double> decoded, SegmentStats* stats, std::size_t f0, unsigned axis,
+                                                const CorrectionModels* ref_models, CorrectionModels* final_models,
+                                                std::array<std::size_t, 2>& references, SegmentInFlight& f) {
+  q.clear();
+  references = {kNoReference, kNoReference};
+  if (d.all_gap) {
+    out.push_back(kAllGapSegment);
+    std::fill(decoded.begin(), decoded.end(), 0.0);  // spec §3: gaps decode as 0
+    if (stats) *stats = {};
+    return 0;
+  }
+  const std::size_t n = d.n, N = d.coef.size();
+  SegmentSymbols& s = f.s;
   {
-    thread_local std::vector<double> t, t_tail, ecoef;
-    thread_local std::vector<std::int64_t> dv;
-    const std::span<const std::int64_t> r1 = s.reference == kNoReference ? std::span<const std::int64_t>() : ref;
-    const std::span<const std::int64_t> r2 = s.reference2 == kNoReference ? std::span<const std::int64_t>() : ref2;
-    const std::size_t P = std::min(N, std::max(r1.size(), r2.size()));
-    // The search covers the prediction's length and a little beyond the estimate's cutoff; above, the values
-    // are j's own coefficients, whose energy (d.tail) the cutoff model counts as dropped.
-    const std::size_t M = std::min(N, std::max({P, s.coefficients.size(), d.direct.k}) + kTrellisMargin);
-    t.assign(d.coef.begin(), d.coef.begin() + static_cast<std::ptrdiff_t>(M));
-    for (std::size_t k = 0; k < P; ++k) {
-      const std::int64_t a = k < r1.size() ? r1[k] : 0, b = k < r2.size() ? r2[k] : 0;
-      t[k] -= (r2.empty() ? predict_coefficient_double(a, s.weight)
-                          : static_cast<double>(predict_coefficient(a, s.weight, b, s.weight2))) * half;
-    }
-    dependent_quantize(t, N, d.step, dv, ecoef);
+    thread_local std::vector<double> t_tail;
+    const std::vector<double>& t = f.job.t;
+    const std::vector<std::int64_t>& dv = f.job.d;
+    const std::size_t M = t.size();
     t_tail.resize(M + 1);
     t_tail[M] = d.tail[M];  // suffix_energies fills [0, M)
     suffix_energies(t.data(), M, d.tail[M], t_tail.data());
-    const Cutoff c = choose_cutoff(Spectrum{ecoef, {}, dv, {}, t_tail, {}}, M, d.step, d.bound, n, N);
+    const Cutoff c = choose_cutoff(Spectrum{f.job.ecoef, {}, dv, {}, t_tail, {}}, M, d.step, d.bound, n, N);
     std::size_t K = 0;
     for (std::size_t k = 0; k < c.k; ++k)
       if (dv[k] != 0) K = k + 1;
@@ -1351,37 +1562,46 @@ class MocarcDct final : public Scheme {
     for (std::size_t lo = 0; lo < order.size();) {
       std::size_t hi = lo;
       while (hi < order.size() && depth[order[hi]] == depth[order[lo]]) ++hi;
-      parallel_for(hi - lo, threads, [&](std::size_t i) {
-      const std::size_t c = order[lo + i];
-      const SegmentDraft& d = drafts[c];
-      std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
-      seg.clear();
-      const std::span<const std::int64_t> ref =
-          d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
-      SecondReference second;
-      if (d.reference != kNoReference) {
-        thread_local std::vector<std::pair<std::size_t, std::span<const std::int64_t>>> cands;
-        cands.clear();
-        for (std::size_t r : chans)
-          if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !final_q[r].empty() &&
-              drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
-            cands.emplace_back(r, final_q[r]);
-        second = choose_second_reference(d, ref, d.weight, cands, d.likely);
-      }
-      const std::span<const std::int64_t> ref2 =
-          second.r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[second.r]);
-      std::array<std::size_t, 2> refs;
-      const std::span<double> decoded =
-          set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
-      kept[c * L.n_blocks + b] = encode_segment(d, std::span(cs.x.data() + c * cs.n_frames + f0, n),
-                                                std::span(cs.valid.data() + c * cs.n_frames + f0, n), ref, second, ref2,
-                                                plans[c].bound_shift, plans[c].step_code, base_bound, seg, final_q[c],
-                                                decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0, axis,
-                                                d.reference == kNoReference ? nullptr : &final_models[d.reference], &final_models[c],
-                                                refs);
-      true_depth[c] = 0;
-      for (const std::size_t r : refs)
-        if (r != kNoReference) true_depth[c] = std::max(true_depth[c], true_depth[r] + 1);
+      // The segments of a depth two at a time, so that their searches run together (dependent_quantize).
+      parallel_for((hi - lo + 1) / 2, threads, [&](std::size_t pair) {
+        thread_local SegmentInFlight flight[2];
+        const std::size_t first = lo + 2 * pair, count = std::min<std::size_t>(2, hi - first);
+        std::array<std::span<const std::int64_t>, 2> ref, ref2;
+        for (std::size_t i = 0; i < count; ++i) {
+          const std::size_t c = order[first + i];
+          const SegmentDraft& d = drafts[c];
+          ref[i] = d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
+          SecondReference second;
+          if (d.reference != kNoReference) {
+            thread_local std::vector<std::pair<std::size_t, std::span<const std::int64_t>>> cands;
+            cands.clear();
+            for (std::size_t r : chans)
+              if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !final_q[r].empty() &&
+                  drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
+                cands.emplace_back(r, final_q[r]);
+            second = choose_second_reference(d, ref[i], d.weight, cands, d.likely);
+          }
+          ref2[i] = second.r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[second.r]);
+          encode_segment_plan(d, ref[i], second, ref2[i], plans[c].bound_shift, plans[c].step_code, flight[i]);
+        }
+        TrellisJob* const jobs[2] = {&flight[0].job, count == 2 ? &flight[1].job : nullptr};
+        dependent_quantize(jobs);
+        for (std::size_t i = 0; i < count; ++i) {
+          const std::size_t c = order[first + i];
+          const SegmentDraft& d = drafts[c];
+          std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
+          seg.clear();
+          std::array<std::size_t, 2> refs;
+          const std::span<double> decoded =
+              set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
+          kept[c * L.n_blocks + b] = encode_segment_finish(
+              d, std::span(cs.x.data() + c * cs.n_frames + f0, n), std::span(cs.valid.data() + c * cs.n_frames + f0, n),
+              ref[i], ref2[i], base_bound, seg, final_q[c], decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0,
+              axis, d.reference == kNoReference ? nullptr : &final_models[d.reference], &final_models[c], refs, flight[i]);
+          true_depth[c] = 0;
+          for (const std::size_t r : refs)
+            if (r != kNoReference) true_depth[c] = std::max(true_depth[c], true_depth[r] + 1);
+        }
       });
       lo = hi;
     }
