@@ -730,6 +730,24 @@ TEST(MocarcDct, DependentQuantizersFollowTheSpec) {
       const std::int64_t sgn = (d > 0) - (d < 0);
       EXPECT_EQ(dependent_value(st, d), st < 2 ? 2 * d : 2 * d - sgn) << st << " " << d;
     }
+  // segment_coefficients walks the states by XOR, not by the table: the same values as the table's walk on
+  // random coded values (small, so that runs of zeros, ones and twos come often).
+  std::mt19937_64 rng(9);
+  for (int trial = 0; trial < 200; ++trial) {
+    SegmentSymbols s;
+    s.half_steps = true;
+    s.dependent = true;
+    const std::size_t K = 1 + rng() % 300;
+    for (std::size_t k = 0; k < K; ++k) s.coefficients.push_back(static_cast<std::int64_t>(rng() % 7) - 3);
+    std::vector<std::int64_t> expect(K), q;
+    unsigned st = 0;
+    for (std::size_t k = 0; k < K; ++k) {
+      expect[k] = dependent_value(k == 0 ? 0u : st, s.coefficients[k]);
+      st = k == 0 ? 0u : next[st][s.coefficients[k] & 1];
+    }
+    ASSERT_TRUE(segment_coefficients(s, {}, q).ok());
+    ASSERT_EQ(q, expect) << "trial " << trial;
+  }
 }
 
 // spec §3.3: a version-9 segment's values in half steps: 2 d without header bit 4, the dependent quantizers'

@@ -602,14 +602,25 @@ MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<con
   if (s.half_steps) {
     // spec §3.3 (version 9): the coded values in half steps. The state stays 0 (u = 2 d) for the DC and for a
     // segment without the dependent quantizers. |d| < 2^62, so |u| < 2^63; |u| >= 2^62 is damaged.
-    const unsigned walk = s.dependent ? 3u : 0u;
-    unsigned state = 0;
+    // The state walk without its table: a state (hi, lo) = (state >> 1, state & 1) moves to (lo ^ p, hi) after
+    // a value of parity p (0 -> 0, 2; 1 -> 2, 0; 2 -> 1, 3; 3 -> 3, 1), so the quantizer hi of coefficient k + 1
+    // is hi[k - 1] ^ p[k]: two chains of one XOR each, where the table's walk made one chain of four operations
+    // (MocarcDct.DependentQuantizersFollowTheSpec holds the two equal).
+    const std::uint64_t walk = s.dependent ? 1u : 0u;
     std::uint64_t out_of_range = 0;
-    for (std::size_t k = 0; k < q.size(); ++k) {
+    if (!q.empty()) {
+      q[0] *= 2;
+      out_of_range |= (static_cast<std::uint64_t>(q[0]) + (std::uint64_t{1} << 62)) >> 63;
+    }
+    std::uint64_t prev = 0, cur = 0;  // hi of coefficients k - 1 and k (at k = 1: the state is 0)
+    for (std::size_t k = 1; k < q.size(); ++k) {
       const std::int64_t d = q[k];
-      q[k] = dependent_value(state, d);
-      state = k == 0 ? 0u : dependent_next_state(state, d) & walk;
-      out_of_range |= (static_cast<std::uint64_t>(q[k]) + (std::uint64_t{1} << 62)) >> 63;
+      const std::int64_t u = 2 * d - static_cast<std::int64_t>(cur) * ((d > 0) - (d < 0));
+      q[k] = u;
+      const std::uint64_t next = prev ^ (static_cast<std::uint64_t>(d) & walk);
+      prev = cur;
+      cur = next;
+      out_of_range |= (static_cast<std::uint64_t>(u) + (std::uint64_t{1} << 62)) >> 63;
     }
     if (out_of_range != 0) return verification_error("mocarc-dct segment: coefficient out of range");
   }
