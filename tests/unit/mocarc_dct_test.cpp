@@ -719,19 +719,17 @@ TEST(MocarcDct, TreeSymbolsCoverEveryMagnitude) {
   EXPECT_EQ(r.corrections, s.corrections);
 }
 
-// spec §3.3 (version 9): the dependent quantizers' states and values, against the spec's table, for even, odd,
-// zero and negative coded values.
+// spec §3.3 (version 9): the dependent quantizers' values, for even, odd, zero and negative coded values; and
+// segment_coefficients' walk of the states (by XOR, not by the table) against the spec's table on random coded
+// values (small, so that runs of zeros, ones and twos come often).
 TEST(MocarcDct, DependentQuantizersFollowTheSpec) {
   using namespace detail::dct;
   const unsigned next[4][2] = {{0, 2}, {2, 0}, {1, 3}, {3, 1}};  // spec §3.3: (even d, odd d)
   for (unsigned st = 0; st < 4; ++st)
     for (std::int64_t d : {0, 1, 2, 3, -1, -2, -3, -4, 1000001, -1000001}) {
-      EXPECT_EQ(dependent_next_state(st, d), next[st][d & 1]) << st << " " << d;
       const std::int64_t sgn = (d > 0) - (d < 0);
       EXPECT_EQ(dependent_value(st, d), st < 2 ? 2 * d : 2 * d - sgn) << st << " " << d;
     }
-  // segment_coefficients walks the states by XOR, not by the table: the same values as the table's walk on
-  // random coded values (small, so that runs of zeros, ones and twos come often).
   std::mt19937_64 rng(9);
   for (int trial = 0; trial < 200; ++trial) {
     SegmentSymbols s;

@@ -308,11 +308,6 @@ inline double predict_coefficient_double(std::int64_t ref, unsigned weight) {
   constexpr Int128 kLo = std::numeric_limits<std::int64_t>::min(), kHi = std::numeric_limits<std::int64_t>::max();
   return v >= kLo && v <= kHi ? static_cast<double>(static_cast<std::int64_t>(v)) : static_cast<double>(v);
 }
-// spec §3.3 (version 9): the dependent quantizers' state after a coded value d: 0 -> 0, 2; 1 -> 2, 0; 2 -> 1, 3;
-// 3 -> 3, 1 for even, odd d (the table packed in 32040 = 0x7D28, two bits per entry, as in H.266).
-inline unsigned dependent_next_state(unsigned state, std::int64_t d) {
-  return (32040u >> ((state << 2) + ((static_cast<unsigned>(d) & 1u) << 1))) & 3u;
-}
 // spec §3.3: the value in half steps of coded value d in state `state` (quantizer 0 for states 0 and 1: 2 d;
 // quantizer 1 for 2 and 3: 2 d - sgn(d)).
 inline std::int64_t dependent_value(unsigned state, std::int64_t d) {
