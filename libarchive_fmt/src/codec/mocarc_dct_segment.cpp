@@ -3,6 +3,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <immintrin.h>
 #include <optional>
 #include <string>
 
@@ -596,6 +597,52 @@ namespace {
 }
 }  // namespace
 
+namespace {
+// segment_coefficients' walk (spec §3.3) 64 coefficients at a time with AVX2, from k = 1 while 64 remain: the
+// parities of a block's values as the bits of a word W, and each coefficient's quantizer hi[k] = hi[k - 2] ^ p[k - 1]
+// by a prefix XOR of W over every other bit; then u = 2 d - hi sgn(d) four at a time. prev, cur: hi of the
+// coefficients before the next one and of the next one. Returns the first coefficient not done.
+[[gnu::target("avx2")]] std::size_t half_steps_avx2(std::int64_t* q, std::size_t K, std::uint64_t walk, std::uint64_t& prev,
+                                                    std::uint64_t& cur, std::uint64_t& out_of_range) {
+  constexpr std::uint64_t kEven = 0x5555555555555555u;
+  const __m256i zero = _mm256_setzero_si256(), lane_bits = _mm256_setr_epi64x(1, 2, 4, 8),
+                bias = _mm256_set1_epi64x(std::int64_t{1} << 62);
+  __m256i over = zero;
+  std::size_t k0 = 1;
+  for (; k0 + 64 <= K; k0 += 64) {
+    std::uint64_t W = 0;
+    for (unsigned g = 0; g < 16; ++g) {
+      const __m256i d = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + k0 + 4 * g));
+      W |= static_cast<std::uint64_t>(_mm256_movemask_pd(_mm256_castsi256_pd(_mm256_slli_epi64(d, 63)))) << (4 * g);
+    }
+    W &= walk ? ~std::uint64_t{0} : 0;
+    std::uint64_t E = W;  // bit j: W's bits j, j - 2, j - 4, ... XORed
+    E ^= E << 2;
+    E ^= E << 4;
+    E ^= E << 8;
+    E ^= E << 16;
+    E ^= E << 32;
+    // hi[k0 + i] = hi[k0] ^ E[i - 1] for even i, hi[k0 - 1] ^ E[i - 1] for odd i
+    const std::uint64_t H = (E << 1) ^ (cur ? kEven : 0) ^ (prev ? ~kEven : 0);
+    for (unsigned g = 0; g < 16; ++g) {
+      std::int64_t* at = q + k0 + 4 * g;
+      const __m256i d = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(at));
+      const __m256i hb = _mm256_set1_epi64x(static_cast<std::int64_t>((H >> (4 * g)) & 15));
+      const __m256i hi = _mm256_cmpeq_epi64(_mm256_and_si256(hb, lane_bits), lane_bits);
+      const __m256i sgn = _mm256_sub_epi64(_mm256_cmpgt_epi64(zero, d), _mm256_cmpgt_epi64(d, zero));  // sgn(d)
+      const __m256i u = _mm256_sub_epi64(_mm256_add_epi64(d, d), _mm256_and_si256(hi, sgn));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(at), u);
+      over = _mm256_or_si256(over, _mm256_srli_epi64(_mm256_add_epi64(u, bias), 63));
+    }
+    prev = (H >> 63) & 1;                    // hi[k0 + 63]
+    cur = ((H >> 62) ^ (W >> 63)) & 1;       // hi[k0 + 64] = hi[k0 + 62] ^ p[k0 + 63]
+  }
+  out_of_range |= static_cast<std::uint64_t>(_mm256_testz_si256(over, over) == 0);
+  _mm256_zeroupper();
+  return k0;
+}
+}  // namespace
+
 MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
                             std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
   q.assign(s.coefficients.begin(), s.coefficients.end());
@@ -613,7 +660,10 @@ MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<con
       out_of_range |= (static_cast<std::uint64_t>(q[0]) + (std::uint64_t{1} << 62)) >> 63;
     }
     std::uint64_t prev = 0, cur = 0;  // hi of coefficients k - 1 and k (at k = 1: the state is 0)
-    for (std::size_t k = 1; k < q.size(); ++k) {
+    std::size_t k = 1;
+    static const bool avx2 = __builtin_cpu_supports("avx2");
+    if (avx2) k = half_steps_avx2(q.data(), q.size(), walk, prev, cur, out_of_range);
+    for (; k < q.size(); ++k) {
       const std::int64_t d = q[k];
       const std::int64_t u = 2 * d - static_cast<std::int64_t>(cur) * ((d > 0) - (d < 0));
       q[k] = u;
