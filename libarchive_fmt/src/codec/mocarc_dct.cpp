@@ -325,9 +325,8 @@ const std::vector<std::array<double, 16>>& tree_symbol_bits() {
   }();
   return table;
 }
-// The tree symbol of magnitude a (spec §6.2) and its other bits (sign, raw bits, an escape's gamma code, roughly).
-// The escape's part, 2 log2(L - 6) + 1 for a bit length L >= 8 and 0 below, is a table (the AVX2 preparation
-// gathers from it).
+// The bits of an escape's gamma code (roughly) by bit length L: 2 log2(L - 6) + 1 for L >= 8, 0 below (a table,
+// which the AVX2 preparation gathers from).
 const std::array<double, 64>& escape_bits() {
   static const auto table = [] {
     std::array<double, 64> t{};
@@ -336,6 +335,7 @@ const std::array<double, 64>& escape_bits() {
   }();
   return table;
 }
+// The tree symbol of magnitude a (spec §6.2) and its other bits (sign, raw bits, an escape's gamma code).
 inline unsigned magnitude_symbol(std::uint64_t a, double& other_bits) {
   unsigned L;
   const unsigned S = tree_symbol(a, L);
