@@ -1361,7 +1361,15 @@ MOCARC_CLONES void encode_segment_plan(const SegmentDraft& d, std::span<const st
   if (d.all_gap) return;
   const std::size_t n = d.n, N = d.coef.size();
   SegmentSymbols& s = f.s;
-  s = SegmentSymbols{};
+  {
+    // a fresh SegmentSymbols but for its vectors' memory (f is kept per thread: no allocation per segment)
+    std::vector<std::int64_t> coefficients = std::move(s.coefficients);
+    std::vector<std::pair<std::uint32_t, std::int64_t>> corrections = std::move(s.corrections);
+    s = SegmentSymbols{};
+    s.coefficients = std::move(coefficients);
+    s.corrections = std::move(corrections);
+    s.corrections.clear();
+  }
   s.bound_shift = bound_shift;
   s.step_code = step_code;
   s.coefficients = d.qd;
