@@ -602,8 +602,8 @@ namespace {
 // parities of a block's values as the bits of a word W, and each coefficient's quantizer hi[k] = hi[k - 2] ^ p[k - 1]
 // by a prefix XOR of W over every other bit; then u = 2 d - hi sgn(d) four at a time. prev, cur: hi of the
 // coefficients before the next one and of the next one. Returns the first coefficient not done.
-[[gnu::target("avx2")]] std::size_t half_steps_avx2(std::int64_t* q, std::size_t K, std::uint64_t walk, std::uint64_t& prev,
-                                                    std::uint64_t& cur, std::uint64_t& out_of_range) {
+[[gnu::target("avx2")]] std::size_t half_steps_avx2(const std::int64_t* src, std::int64_t* q, std::size_t K, std::uint64_t walk,
+                                                    std::uint64_t& prev, std::uint64_t& cur, std::uint64_t& out_of_range) {
   constexpr std::uint64_t kEven = 0x5555555555555555u;
   const __m256i zero = _mm256_setzero_si256(), lane_bits = _mm256_setr_epi64x(1, 2, 4, 8),
                 bias = _mm256_set1_epi64x(std::int64_t{1} << 62);
@@ -612,7 +612,7 @@ namespace {
   for (; k0 + 64 <= K; k0 += 64) {
     std::uint64_t W = 0;
     for (unsigned g = 0; g < 16; ++g) {
-      const __m256i d = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + k0 + 4 * g));
+      const __m256i d = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src + k0 + 4 * g));
       W |= static_cast<std::uint64_t>(_mm256_movemask_pd(_mm256_castsi256_pd(_mm256_slli_epi64(d, 63)))) << (4 * g);
     }
     W &= walk ? ~std::uint64_t{0} : 0;
@@ -626,7 +626,7 @@ namespace {
     const std::uint64_t H = (E << 1) ^ (cur ? kEven : 0) ^ (prev ? ~kEven : 0);
     for (unsigned g = 0; g < 16; ++g) {
       std::int64_t* at = q + k0 + 4 * g;
-      const __m256i d = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(at));
+      const __m256i d = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src + k0 + 4 * g));
       const __m256i hb = _mm256_set1_epi64x(static_cast<std::int64_t>((H >> (4 * g)) & 15));
       const __m256i hi = _mm256_cmpeq_epi64(_mm256_and_si256(hb, lane_bits), lane_bits);
       const __m256i sgn = _mm256_sub_epi64(_mm256_cmpgt_epi64(zero, d), _mm256_cmpgt_epi64(d, zero));  // sgn(d)
@@ -645,7 +645,7 @@ namespace {
 
 MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
                             std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
-  q.assign(s.coefficients.begin(), s.coefficients.end());
+  if (!s.half_steps) q.assign(s.coefficients.begin(), s.coefficients.end());
   if (s.half_steps) {
     // spec §3.3 (version 9): the coded values in half steps. The state stays 0 (u = 2 d) for the DC and for a
     // segment without the dependent quantizers. |d| < 2^62, so |u| < 2^63; |u| >= 2^62 is damaged.
@@ -654,17 +654,21 @@ MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<con
     // is hi[k - 1] ^ p[k]: two chains of one XOR each, where the table's walk made one chain of four operations
     // (MocarcDct.DependentQuantizersFollowTheSpec holds the two equal).
     const std::uint64_t walk = s.dependent ? 1u : 0u;
+    // The values go from s.coefficients to q in the one pass.
+    const std::int64_t* src = s.coefficients.data();
+    const std::size_t K = s.coefficients.size();
+    q.resize(K);
     std::uint64_t out_of_range = 0;
-    if (!q.empty()) {
-      q[0] *= 2;
+    if (K > 0) {
+      q[0] = 2 * src[0];
       out_of_range |= (static_cast<std::uint64_t>(q[0]) + (std::uint64_t{1} << 62)) >> 63;
     }
     std::uint64_t prev = 0, cur = 0;  // hi of coefficients k - 1 and k (at k = 1: the state is 0)
     std::size_t k = 1;
     static const bool avx2 = __builtin_cpu_supports("avx2");
-    if (avx2) k = half_steps_avx2(q.data(), q.size(), walk, prev, cur, out_of_range);
-    for (; k < q.size(); ++k) {
-      const std::int64_t d = q[k];
+    if (avx2) k = half_steps_avx2(src, q.data(), K, walk, prev, cur, out_of_range);
+    for (; k < K; ++k) {
+      const std::int64_t d = src[k];
       const std::int64_t u = 2 * d - static_cast<std::int64_t>(cur) * ((d > 0) - (d < 0));
       q[k] = u;
       const std::uint64_t next = prev ^ (static_cast<std::uint64_t>(d) & walk);
