@@ -743,8 +743,12 @@ TEST(MocarcDct, DependentQuantizersFollowTheSpec) {
       expect[k] = dependent_value(k == 0 ? 0u : st, s.coefficients[k]);
       st = k == 0 ? 0u : next[st][s.coefficients[k] & 1];
     }
-    ASSERT_TRUE(segment_coefficients(s, {}, q).ok());
-    ASSERT_EQ(q, expect) << "trial " << trial;
+    for (const bool vector : {true, false}) {
+      detail::dct::set_vector_loops(vector);
+      ASSERT_TRUE(segment_coefficients(s, {}, q).ok());
+      ASSERT_EQ(q, expect) << "trial " << trial << (vector ? "" : ", scalar");
+    }
+    detail::dct::set_vector_loops(true);
   }
 }
 
@@ -793,6 +797,26 @@ TEST(MocarcDct, HalfStepValuesOutOfRangeAreDamaged) {
   s.coefficients = {1, (std::int64_t{1} << 61) - 1};
   ASSERT_TRUE(segment_coefficients(s, {}, q).ok());
   EXPECT_EQ(q[1], (std::int64_t{1} << 62) - 2);
+  // The same inside the 64-value blocks of the AVX2 walk, at their seams and in the tail after them, with the
+  // vector loops on and off, dependent or not (a negative value too: 2^62 - 2 and -(2^62 - 1) are in range).
+  for (const bool vector : {true, false}) {
+    detail::dct::set_vector_loops(vector);
+    for (const bool dependent : {false, true})
+      for (const std::size_t at : {std::size_t{1}, std::size_t{40}, std::size_t{64}, std::size_t{65}, std::size_t{100},
+                                   std::size_t{128}, std::size_t{129}, std::size_t{140}}) {
+        SegmentSymbols big;
+        big.half_steps = true;
+        big.dependent = dependent;
+        big.coefficients.assign(141, 1);
+        big.coefficients[at] = std::int64_t{1} << 61;
+        EXPECT_FALSE(segment_coefficients(big, {}, q).ok()) << at << " " << dependent << " " << vector;
+        big.coefficients[at] = -(std::int64_t{1} << 61);
+        EXPECT_FALSE(segment_coefficients(big, {}, q).ok()) << at << " " << dependent << " " << vector;
+        big.coefficients[at] = (std::int64_t{1} << 61) - 1;
+        EXPECT_TRUE(segment_coefficients(big, {}, q).ok()) << at << " " << dependent << " " << vector;
+      }
+  }
+  detail::dct::set_vector_loops(true);
 }
 
 // The encoder codes dance motion with the dependent quantizers (spec §8), and the decode is within the bound.

@@ -302,7 +302,7 @@ MOCARC_CLONES void quantize_all(std::span<const double> v, double inv_step, std:
 // 1.696 / 1.697 / 1.699 / 1.701 (1.0 mm: 1.154 / 1.153 / 1.153 / 1.154 / 1.156); in the probe before it, step codes
 // 149 / 151 / 153 / 155 gave 1.700 / 1.695 / 1.697 / 1.706 (bench/README.md, nineteenth session).
 constexpr double kTrellisLambda = 0.10;
-constexpr std::size_t kTrellisMargin = 16;  // coefficients searched beyond the estimate's cutoff (encode_segment)
+constexpr std::size_t kTrellisMargin = 16;  // coefficients searched beyond the estimate's cutoff (encode_segment_plan)
 constexpr double kMaxLevel = 0x1p59;  // the search's values stay below 2^59 + 2 (half steps below 2^61)
 const std::vector<std::array<double, 16>>& tree_symbol_bits() {
   static const auto table = [] {
@@ -757,7 +757,7 @@ struct SegmentDraft {
 };
 
 // Drafts the direct coding of x (gaps filled, n values) over one block; x is extended to N values on the way.
-// The draft keeps no copy of the samples (encode_segment reads the channel's own): a block's drafts of every
+// The draft keeps no copy of the samples (encode_segment_finish reads the channel's own): a block's drafts of every
 // channel of an axis are alive at once (choose_references), 16 KB less each at 2048 frames.
 MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::uint8_t> valid, double bound, double step,
                    SegmentDraft& d) {
@@ -1339,12 +1339,6 @@ MOCARC_CLONES void find_corrections(std::span<const double> x, std::span<const d
   corrections.assign(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(m));
 }
 
-// Encodes one drafted segment into bytes whose decode is within the segment's bound of x (the channel's n samples
-// of the block, as recorded: only the valid ones are read) on valid samples.
-// ref: the reference's coded coefficients if d.reference is set. Returns the number of non-zero coefficients
-// kept (the study's count; corrections are not coefficients). What the decoder makes of the segment (the same
-// reconstruct() and add_corrections() on the same symbols) goes to `decoded` if it is not empty (n values),
-// and is measured into `stats` if it is not null (frames from f0, axis for the weights).
 // A segment between encode_segment_plan, the search (dependent_quantize) and encode_segment_finish: the symbols
 // of the coding chosen and the search's job. Planned in pairs, two segments' searches run together.
 struct SegmentInFlight {
@@ -1885,6 +1879,7 @@ const Scheme& mocarc_dct_scheme() {
 
 bool dct::vector_loops_available() { return cpu_has_avx2(); }
 void dct::set_vector_loops(bool on) { g_vector_loops.store(on, std::memory_order_relaxed); }
+bool dct::vector_loops_on() { return have_avx2(); }
 
 }  // namespace mocarc::detail
 

@@ -333,11 +333,13 @@ void prepare_transform(std::size_t n, bool forward);
 // Whether the wisdom embedded at build time holds the plan of even length n in that direction (for tests).
 bool builtin_wisdom_has_plan(std::size_t n, bool forward);
 
-// The encoder's AVX2 loops (quantization, the cutoff search's sums; mocarc_dct.cpp): whether this CPU has them,
-// and a switch back to their scalar forms (for tests: the two are to make the same codec bytes). The switch is
-// not for use while another thread encodes.
+// The codec's AVX2 loops (the encoder's quantization, cutoff sums and trellis; the decoder's half-step walk):
+// whether this CPU has them, a switch back to their scalar forms (for tests: the two are to make the same codec
+// bytes and values), and whether they run (the CPU has them and the switch is on). The switch is not for use
+// while another thread encodes or decodes.
 bool vector_loops_available();
 void set_vector_loops(bool on);
+bool vector_loops_on();
 
 // spec §7: out[frame] += (2 * bound) * c for the segment's corrections (frames < n); reconstruct's last step,
 // shared with the encoder's own reconstruction.

@@ -605,8 +605,7 @@ namespace {
 [[gnu::target("avx2")]] std::size_t half_steps_avx2(const std::int64_t* src, std::int64_t* q, std::size_t K, std::uint64_t walk,
                                                     std::uint64_t& prev, std::uint64_t& cur, std::uint64_t& out_of_range) {
   constexpr std::uint64_t kEven = 0x5555555555555555u;
-  const __m256i zero = _mm256_setzero_si256(), lane_bits = _mm256_setr_epi64x(1, 2, 4, 8),
-                bias = _mm256_set1_epi64x(std::int64_t{1} << 62);
+  const __m256i zero = _mm256_setzero_si256(), lane_bits = _mm256_setr_epi64x(1, 2, 4, 8);
   __m256i over = zero;
   std::size_t k0 = 1;
   for (; k0 + 64 <= K; k0 += 64) {
@@ -632,7 +631,8 @@ namespace {
       const __m256i sgn = _mm256_sub_epi64(_mm256_cmpgt_epi64(zero, d), _mm256_cmpgt_epi64(d, zero));  // sgn(d)
       const __m256i u = _mm256_sub_epi64(_mm256_add_epi64(d, d), _mm256_and_si256(hi, sgn));
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(at), u);
-      over = _mm256_or_si256(over, _mm256_srli_epi64(_mm256_add_epi64(u, bias), 63));
+      const __m256i neg = _mm256_cmpgt_epi64(zero, u);  // |u| >> 62, |u| < 2^63
+      over = _mm256_or_si256(over, _mm256_srli_epi64(_mm256_sub_epi64(_mm256_xor_si256(u, neg), neg), 62));
     }
     prev = (H >> 63) & 1;                    // hi[k0 + 63]
     cur = ((H >> 62) ^ (W >> 63)) & 1;       // hi[k0 + 64] = hi[k0 + 62] ^ p[k0 + 63]
@@ -645,8 +645,9 @@ namespace {
 
 MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<const std::int64_t> ref_q,
                             std::span<const std::int64_t> ref2_q, std::vector<std::int64_t>& q) {
-  if (!s.half_steps) q.assign(s.coefficients.begin(), s.coefficients.end());
-  if (s.half_steps) {
+  if (!s.half_steps) {
+    q.assign(s.coefficients.begin(), s.coefficients.end());
+  } else {
     // spec §3.3 (version 9): the coded values in half steps. The state stays 0 (u = 2 d) for the DC and for a
     // segment without the dependent quantizers. |d| < 2^62, so |u| < 2^63; |u| >= 2^62 is damaged.
     // The state walk without its table: a state (hi, lo) = (state >> 1, state & 1) moves to (lo ^ p, hi) after
@@ -659,22 +660,23 @@ MOCARC_CLONES Status segment_coefficients(const SegmentSymbols& s, std::span<con
     const std::size_t K = s.coefficients.size();
     q.resize(K);
     std::uint64_t out_of_range = 0;
+    // |u| >= 2^62, i.e. u outside [-(2^62 - 1), 2^62 - 1], is damaged (both signs; |u| < 2^63 here)
+    const auto beyond = [](std::int64_t u) { return (u < 0 ? 0 - static_cast<std::uint64_t>(u) : static_cast<std::uint64_t>(u)) >> 62; };
     if (K > 0) {
-      q[0] = 2 * src[0];
-      out_of_range |= (static_cast<std::uint64_t>(q[0]) + (std::uint64_t{1} << 62)) >> 63;
+      q[0] = dependent_value(0, src[0]);
+      out_of_range |= beyond(q[0]);
     }
     std::uint64_t prev = 0, cur = 0;  // hi of coefficients k - 1 and k (at k = 1: the state is 0)
     std::size_t k = 1;
-    static const bool avx2 = __builtin_cpu_supports("avx2");
-    if (avx2) k = half_steps_avx2(src, q.data(), K, walk, prev, cur, out_of_range);
+    if (vector_loops_on()) k = half_steps_avx2(src, q.data(), K, walk, prev, cur, out_of_range);
     for (; k < K; ++k) {
       const std::int64_t d = src[k];
-      const std::int64_t u = 2 * d - static_cast<std::int64_t>(cur) * ((d > 0) - (d < 0));
+      const std::int64_t u = dependent_value(static_cast<unsigned>(cur << 1), d);  // a state with hi = cur
       q[k] = u;
       const std::uint64_t next = prev ^ (static_cast<std::uint64_t>(d) & walk);
       prev = cur;
       cur = next;
-      out_of_range |= (static_cast<std::uint64_t>(u) + (std::uint64_t{1} << 62)) >> 63;
+      out_of_range |= beyond(u);
     }
     if (out_of_range != 0) return verification_error("mocarc-dct segment: coefficient out of range");
   }
