@@ -304,6 +304,15 @@ class BasicRangeDecoder {
     }
     return bit ? 1u : 0u;
   }
+  // decode_bit for a bit used as data, not branched on: one decision of decode_tree (code and range selected by
+  // cmov; GCC compiles decode_bit's selects into a branch on the bit). A correction's sign, relative to the previous
+  // one's (spec §4 step 6): decode 236.1 -> 248.2 MB/s at 0.1 mm (bench/README.md, twenty-first session).
+  [[gnu::always_inline]] unsigned decode_bit_select(std::uint16_t& p) {
+    unsigned node = 0;
+    std::uint16_t pv = p;
+    tree_decision<false>(&p, node, pv);
+    return node - 1;
+  }
   [[gnu::always_inline]] std::uint64_t decode_direct(unsigned n_bits) { return raw_.get(n_bits); }
   [[gnu::always_inline]] std::uint64_t decode_direct_short(unsigned n_bits) { return raw_.get_short(n_bits); }
   // spec §6.2 (version 8): the kLevels decisions of a tree symbol whose node i has its model at tm[i] and its

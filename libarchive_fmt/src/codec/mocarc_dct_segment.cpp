@@ -85,6 +85,12 @@ template <class Coder>
   if (len < kGammaLen) rc.encode_bit(m[len - 1], 0);
   rc.encode_direct(v, len - 1);  // the leading 1 is implied
 }
+// An adaptive bit used as data: without a branch on it where the decoder can (version 6 on).
+template <class Decoder>
+[[gnu::always_inline]] inline unsigned data_bit(Decoder& rc, std::uint16_t& p) {
+  if constexpr (requires { rc.decode_bit_select(p); }) return rc.decode_bit_select(p);
+  else return rc.decode_bit(p);
+}
 template <class Decoder>
 [[gnu::always_inline]] inline bool get_gamma(Decoder& rc, std::uint16_t* m, std::uint64_t& v) {
   unsigned len = 1;
@@ -420,7 +426,7 @@ MOCARC_CLONES Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& 
     const std::uint64_t frame = next + (v - 1);
     run = i > 0 && v == 1;
     const bool neg = i == 0 ? rc.decode_direct(1) != 0
-                            : (rc.decode_bit(m.csign[sign_distance(frame - s.corrections.back().first)]) != 0) != prev_neg;
+                            : (data_bit(rc, m.csign[sign_distance(frame - s.corrections.back().first)]) != 0) != prev_neg;
     prev_neg = neg;
     if (!get_gamma(rc, m.cmag, v) || v >= kMaxMagnitude)
       return verification_error("mocarc-dct segment: correction out of range");
