@@ -522,6 +522,70 @@ TEST(MocarcDct, EncoderBytesArePinned) {
   }
 }
 
+// The encoder's gap fill (spec §8): the valid samples stay as they are, and the free ones (gaps, and the frames a
+// transform length adds) are where the second difference's energy ||L x||^2 is smallest, L with the DCT-II's
+// reflecting ends: its gradient L^T L x vanishes at every free sample. A wrong band entry or solve step breaks that.
+TEST(MocarcDct, GapFillMinimisesTheSecondDifference) {
+  using detail::dct::fill_gaps;
+  auto second_difference = [](const std::vector<double>& v) {  // L v, x[-1] = x[0], x[N] = x[N - 1]
+    const std::size_t N = v.size();
+    std::vector<double> out(N);
+    for (std::size_t r = 0; r < N; ++r)
+      out[r] = (r > 0 ? v[r - 1] : v[r]) - 2 * v[r] + (r + 1 < N ? v[r + 1] : v[r]);
+    return out;
+  };
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 40; ++trial) {
+    const std::size_t n = 50 + static_cast<std::size_t>(u(rng) * 900), N = detail::dct::transform_length(n);
+    std::vector<double> x(n);
+    std::vector<std::uint8_t> valid(n, 1);
+    for (std::size_t t = 0; t < n; ++t)
+      x[t] = 1500.0 + 9.0 * static_cast<double>(t) + 80.0 * std::sin(0.03 * static_cast<double>(t)) + u(rng);
+    // Gaps of every kind: at the start, at the end, long, one frame, every other frame.
+    const double rate = trial % 4 == 0 ? 0.0 : 0.6 * u(rng);
+    for (std::size_t t = 0; t < n;) {
+      const std::size_t len = 1 + static_cast<std::size_t>(u(rng) * (trial % 3 == 0 ? 200 : 8));
+      const bool gap = u(rng) < rate;
+      for (std::size_t j = t; j < std::min(n, t + len); ++j) valid[j] = gap ? 0 : 1;
+      t += len;
+    }
+    if (std::none_of(valid.begin(), valid.end(), [](std::uint8_t v) { return v != 0; })) valid[n / 2] = 1;
+    const std::vector<double> before = x;
+    fill_gaps(x, valid, N);
+    ASSERT_EQ(x.size(), N);
+    for (std::size_t t = 0; t < n; ++t) {
+      if (valid[t]) {
+        ASSERT_EQ(x[t], before[t]) << "trial " << trial << " frame " << t;
+      }
+    }
+    const std::vector<double> g = second_difference(second_difference(x));  // L^T L x (L is symmetric)
+    double worst = 0.0;
+    for (std::size_t t = 0; t < N; ++t)
+      if (t >= n || !valid[t]) worst = std::max(worst, std::fabs(g[t]));
+    EXPECT_LT(worst, 1e-6) << "trial " << trial << ": n " << n << ", N " << N;
+  }
+  // A ramp with a gap inside is filled with the ramp (no kink); a lone valid sample with its value everywhere.
+  std::vector<double> ramp(100);
+  std::vector<std::uint8_t> valid(100, 1);
+  for (std::size_t t = 0; t < 100; ++t) ramp[t] = 3.0 * static_cast<double>(t);
+  for (std::size_t t = 40; t < 60; ++t) valid[t] = 0;
+  std::vector<double> x = ramp;
+  for (std::size_t t = 40; t < 60; ++t) x[t] = -1e4;
+  fill_gaps(x, valid, 100);
+  for (std::size_t t = 40; t < 60; ++t) EXPECT_NEAR(x[t], ramp[t], 1e-8) << t;
+  std::vector<std::uint8_t> one(30, 0);
+  one[7] = 1;
+  x.assign(30, 0.0);
+  x[7] = 42.0;
+  fill_gaps(x, one, 30);
+  for (double v : x) EXPECT_NEAR(v, 42.0, 1e-9);
+  std::vector<std::uint8_t> none(30, 0);
+  x.assign(30, 5.0);
+  fill_gaps(x, none, 32);
+  EXPECT_EQ(x, std::vector<double>(32, 0.0));
+}
+
 TEST(MocarcDct, RejectsBadLayouts) {
   const ChannelSet cs = make_channels(100, 3, 0.2, 0.0, 10);
   EncodeOptions o;

@@ -694,29 +694,6 @@ MOCARC_CLONES void dependent_quantize(TrellisJob* const jobs[2]) {
   }
 }
 
-// Fills gaps by linear interpolation between valid neighbours (constant before the first / after the last):
-// a smooth fill keeps the DCT spectrum compact; the decoder's values there are discarded (spec §8).
-MOCARC_CLONES void fill_gaps(std::span<double> x, std::span<const std::uint8_t> valid) {
-  const std::size_t n = x.size();
-  std::size_t prev = n;  // index of the last valid sample, n = none yet
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!valid[i]) continue;
-    if (prev == n) {
-      for (std::size_t j = 0; j < i; ++j) x[j] = x[i];
-    } else if (i > prev + 1) {
-      const double a = x[prev], b = x[i];
-      for (std::size_t j = prev + 1; j < i; ++j)
-        x[j] = a + (b - a) * static_cast<double>(j - prev) / static_cast<double>(i - prev);
-    }
-    prev = i;
-  }
-  if (prev == n) {
-    std::fill(x.begin(), x.end(), 0.0);
-  } else {
-    for (std::size_t j = prev + 1; j < n; ++j) x[j] = x[prev];
-  }
-}
-
 // tail[k] = end + the sum of v[i]^2 for k <= i < n (tail has n values), four at a time, so that the chain of
 // dependent additions is a quarter as long (each four's partial sums are off it). Against one at a time, timed in
 // one process with a switch (nine dance files, best of eight): encode 105.1 -> 106.3 and 102.0 -> 104.3 MB/s at
@@ -769,8 +746,8 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   d.bound = bound;
   d.step = step;
   d.n = n;
-  // spec §7.1: the transform runs over N >= n values; frames n..N-1 continue the last value (discarded).
-  x.resize(N, x[n - 1]);
+  // spec §7.1: the transform runs over N >= n values; frames n..N-1 are free, like the gaps (discarded).
+  fill_gaps(x, valid, N);
   d.coef.resize(N);
   forward_dct(x, d.coef);
   d.q.resize(N);
@@ -1538,7 +1515,6 @@ class MocarcDct final : public Scheme {
       x.assign(cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0),
                cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f1));
       const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
-      fill_gaps(x, valid);
       const double bound = segment_bound(base_bound, plans[c].bound_shift);
       draft_segment(x, valid, bound, segment_step(bound, plans[c].step_code), drafts[c]);
     });

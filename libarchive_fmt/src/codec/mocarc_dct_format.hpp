@@ -347,6 +347,9 @@ void add_corrections(const SegmentSymbols& s, double bound, std::size_t n, std::
 
 // Orthonormal DCT-II and its inverse (spec §7.1), deterministic (FFTW_ESTIMATE plans, one thread).
 void forward_dct(std::span<const double> x, std::span<double> coef);
+// The encoder's fill (informative, spec §8): x's n samples, the valid ones pinned, become N >= n values whose
+// free ones (gaps, frames n..N-1) minimise the energy of the second difference under the DCT-II's boundaries.
+void fill_gaps(std::vector<double>& x, std::span<const std::uint8_t> valid, std::size_t N);
 void inverse_dct(std::span<const double> coef, std::span<double> x);
 // The same with coef[k] = 0 assumed for k >= n_nonzero (coef may be shorter than x then).
 void inverse_dct(std::span<const double> coef, std::size_t n_nonzero, std::span<double> x);

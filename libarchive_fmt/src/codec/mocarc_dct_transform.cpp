@@ -260,4 +260,73 @@ MOCARC_CLONES void inverse_dct(std::span<const double> coef, std::size_t n_nonze
   for (std::size_t i = 0; i < n; ++i) x[i] = out[i];
 }
 
+// Fills the samples no valid one pins, the gaps of x (n values) and the frames n..N-1 the transform adds (spec
+// §7.1), and extends x to N values. Their values are free (the decoder's are discarded, spec §8), so the encoder
+// takes those that minimise ||L x||^2, L the second difference under the DCT-II's own reflecting boundaries
+// (x[-1] = x[0], x[N] = x[N - 1]). The DCT diagonalises L, ||L x||^2 = sum_k (4 sin^2(pi k / 2N))^2 X_k^2: the
+// fill leaves the least energy in the high frequencies. Linear interpolation with the value held at the ends (the
+// fill before; it minimises the first difference instead) left a kink wherever a moving marker's gap began or
+// ended, whose spectrum decays as 1/k^2 only. The free samples' system L^T L is pentadiagonal in their order too
+// (it couples samples at most two frames apart), positive definite with one sample pinned; a band Cholesky solves
+// it. Written by hand: a pentadiagonal solve is not worth a LAPACK dependency. (The fourth difference, ||L^2 x||^2,
+// was worse on the 30 recordings and ill-conditioned on long gaps: bench/README.md, twenty-first session.)
+void fill_gaps(std::vector<double>& x, std::span<const std::uint8_t> valid, std::size_t N) {
+  const std::size_t n = x.size();
+  x.resize(N, n > 0 ? x[n - 1] : 0.0);
+  auto pinned = [&](std::size_t i) { return i < n && valid[i] != 0; };
+  thread_local std::vector<std::size_t> free_at;
+  free_at.clear();
+  for (std::size_t i = 0; i < N; ++i)
+    if (!pinned(i)) free_at.push_back(i);
+  const std::size_t m = free_at.size();
+  if (m == 0) return;
+  if (m == N) {
+    std::fill(x.begin(), x.end(), 0.0);
+    return;
+  }
+  constexpr std::size_t w = 2;  // half-bandwidth of L^T L
+  auto l = [&](std::size_t r, std::size_t c) {  // L[r][c], |r - c| <= 1
+    if (r != c) return 1.0;
+    return -2.0 + (r == 0 ? 1.0 : 0.0) + (r + 1 == N ? 1.0 : 0.0);
+  };
+  auto a = [&](std::size_t i, std::size_t j) {  // (L^T L)[i][j], |i - j| <= 2
+    const std::size_t top = std::max(i, j), lo = top == 0 ? 0 : top - 1, hi = std::min({i, j, N - 2}) + 1;
+    double sum = 0.0;
+    for (std::size_t r = lo; r <= hi; ++r) sum += l(r, i) * l(r, j);
+    return sum;
+  };
+  // M (upper band, M[k * (w + 1) + d] = the entry of free samples k and k + d) and the right-hand side.
+  thread_local std::vector<double> M, y;
+  M.assign(m * (w + 1), 0.0);
+  y.assign(m, 0.0);
+  for (std::size_t k = 0; k < m; ++k) {
+    const std::size_t i = free_at[k];
+    for (std::size_t d = 0; d <= w && k + d < m; ++d)
+      if (free_at[k + d] - i <= w) M[k * (w + 1) + d] = a(i, free_at[k + d]);
+    double b = 0.0;
+    for (std::size_t j = i >= w ? i - w : 0; j <= std::min(N - 1, i + w); ++j)
+      if (pinned(j)) b -= a(i, j) * x[j];
+    y[k] = b;
+  }
+  // M = R^T R with R upper triangular in M's place, then R^T z = y and R x = z.
+  for (std::size_t k = 0; k < m; ++k) {
+    double* rk = &M[k * (w + 1)];
+    for (std::size_t c = k >= w ? k - w : 0; c < k; ++c) {
+      const double* rc = &M[c * (w + 1)];
+      for (std::size_t d = 0; d + (k - c) <= w; ++d) rk[d] -= rc[k - c] * rc[k - c + d];
+    }
+    rk[0] = std::sqrt(rk[0]);
+    for (std::size_t d = 1; d <= w; ++d) rk[d] /= rk[0];
+  }
+  for (std::size_t k = 0; k < m; ++k) {
+    for (std::size_t c = k >= w ? k - w : 0; c < k; ++c) y[k] -= M[c * (w + 1) + (k - c)] * y[c];
+    y[k] /= M[k * (w + 1)];
+  }
+  for (std::size_t k = m; k-- > 0;) {
+    for (std::size_t d = 1; d <= w && k + d < m; ++d) y[k] -= M[k * (w + 1) + d] * y[k + d];
+    y[k] /= M[k * (w + 1)];
+  }
+  for (std::size_t k = 0; k < m; ++k) x[free_at[k]] = y[k];
+}
+
 }  // namespace mocarc::detail::dct
