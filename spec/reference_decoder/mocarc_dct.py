@@ -12,8 +12,8 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 9  # spec §2: the codec parameter "version" mocarc writes
-VERSIONS = (3, 4, 5, 6, 7, 8, 9)  # the versions this decoder reads (spec §9: versions 3 to 8's archives stay readable)
+VERSION = 10  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4, 5, 6, 7, 8, 9, 10)  # the versions this decoder reads (spec §9: versions 3 to 9's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
@@ -930,14 +930,22 @@ def _is_all_gap(data):
 
 
 def parse_header(data, version=VERSION):
-    """spec §3 (versions 6 to 9): the header's fields and where the body starts, or None for an all-gap block."""
+    """spec §3 (versions 6 to 10): the header's fields and where the body starts, or None for an all-gap block.
+    Version 10: a copy segment (§3.4) is {"copy_of": its source channel}."""
     data = bytes(data)
     if _is_all_gap(data):
         return None
-    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE if version >= 9 else DEFAULT_STEP_CODE_V8,
-           "reference": None, "weight": 1 << WEIGHT_SHIFT, "reference2": None, "weight2": 0}
     h, pos = data[0], 1
-    if h & (0x60 if version >= 9 else 0x70 if version >= 7 else 0x78):
+    if version >= 10 and h & 0x20:                                        # spec §3.4: a copy segment
+        if h != 0x20:
+            raise ValueError("a copy's header byte has other bits set")
+        r, pos = _leb128(data, pos, "copied channel")
+        if pos != len(data):
+            raise ValueError("copy segment has trailing bytes")
+        return {"copy_of": r}
+    seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE if version >= 9 else DEFAULT_STEP_CODE_V8,
+           "reference": None, "weight": 1 << WEIGHT_SHIFT, "reference2": None, "weight2": 0, "copy_of": None}
+    if h & (0x40 if version >= 10 else 0x60 if version >= 9 else 0x70 if version >= 7 else 0x78):
         raise ValueError("reserved header bits are set")
     seg["dependent"] = version >= 9 and bool(h & 0x10)                    # spec §3.3 (version 9)
     wc = h & 7
@@ -1023,6 +1031,8 @@ def parse_segment(data, n, version=VERSION, init_corrections=None):
            "reference2": None, "weight2": 0}
     if version >= 6:                                                      # spec §3
         seg = parse_header(data, version)
+        if seg.get("copy_of") is not None:
+            raise ValueError("a copy segment has no body: it decodes as its source (spec §3.4, _resolve)")
         body = data[seg["body_at"]:]                                      # spec §3.2
         rc = RangeDecoder64(body, RawBits(body, backward=True), backward=True)
     elif len(data) < (4 if version >= 5 else 7):
@@ -1133,6 +1143,19 @@ def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
         return seg, q, chain
     if version >= 7:
         head = parse_header(data, version)
+        if head is not None and head.get("copy_of") is not None:        # spec §3.4: the source's segment
+            r = head["copy_of"]
+            if fetch is None or r == channel:
+                raise ValueError("copied channel %d is invalid" % r)
+            source = parse_header(fetch(r), version)
+            if source is None:
+                raise ValueError("copied channel %d is all-gap" % r)
+            if source.get("copy_of") is not None:
+                raise ValueError("copied channel %d is a copy" % r)
+            out = _resolve(fetch(r), n, fetch, r, links, version, cache)  # a copy adds no link
+            if channel is not None:
+                cache[channel] = out
+            return out
         refs = [] if head is None else [r for r in (head["reference"], head["reference2"]) if r is not None]
     else:
         seg = parse_segment(data, n, version)

@@ -40,6 +40,23 @@ with open(sys.argv[1], "w") as f:
         f.write("\t".join(row) + "\n")
 PY
 fi
+if [ ! -f "$src/duplicate.trc" ]; then  # mocarc-dct version 10's copy segments (spec §3.4): R is P, S is Q with gaps
+  python3 - "$src/duplicate.trc" <<'PY'
+import math, sys
+n, rate = 300, 100
+with open(sys.argv[1], "w") as f:
+    f.write("PathFileType\t4\t(X/Y/Z)\tduplicate.trc\n")
+    f.write("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n")
+    f.write("%d\t%d\t%d\t4\tmm\t%d\t1\t%d\n" % (rate, rate, n, rate, n))
+    f.write("Frame#\tTime\tP\t\t\tQ\t\t\tR\t\t\tS\t\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\tX3\tY3\tZ3\tX4\tY4\tZ4\n\n")
+    for i in range(n):
+        t = i / rate
+        p = ["%.5f" % (400 + 80 * math.sin(1.3 * t)), "%.5f" % (700 + 30 * math.cos(2.1 * t)), "%.5f" % (950 + 5 * t)]
+        q = ["%.5f" % (420 + 60 * math.sin(0.9 * t + 1)), "%.5f" % (650 + 35 * math.cos(1.7 * t)), "%.5f" % (1200 - 8 * t)]
+        s = ["", "", ""] if i % 9 == 4 else q
+        f.write("\t".join([str(i + 1), "%.2f" % t] + p + q + p + s) + "\n")
+PY
+fi
 if [ ! -f "$src/cmu_85_02_slice.trc" ]; then
   "$M" pack "$root/samples/cmu_85_02_dance.c3d" -o "$tmp/fine.mocarc" --max-error 0.001 >/dev/null
   "$M" unpack "$tmp/fine.mocarc" -o "$src/cmu_85_02_slice.trc" --from 1 --to 3 >/dev/null
@@ -62,3 +79,4 @@ make synthetic-study-fft "$src/synthetic.trc" --scheme study-fft --window 128 --
 make "cmu-slice-mocarc-dct-v$dct" "$src/cmu_85_02_slice.trc" --scheme mocarc-dct --max-error 0.5
 make cmu-slice-study-fft "$src/cmu_85_02_slice.trc" --scheme study-fft --window 64 --max-error 1
 make "eb015pi-mocarc-dct-v$dct" "$root/samples/Eb015pi.c3d" --scheme mocarc-dct --max-error 0.5
+if [ "$dct" -ge 10 ]; then make "duplicate-mocarc-dct-v$dct" "$src/duplicate.trc" --scheme mocarc-dct --max-error 0.1; fi

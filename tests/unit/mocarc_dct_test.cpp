@@ -75,6 +75,23 @@ ChannelSet dance_channels(std::size_t frames) {
   return cs;
 }
 
+// cs with one more marker: a copy of marker m (its three channels), with its own extra gaps every `gap_every`
+// frames (0: none).
+ChannelSet with_duplicate_marker(const ChannelSet& cs, std::size_t m, std::size_t gap_every = 0) {
+  ChannelSet out = cs;
+  out.n_channels = cs.n_channels + 3;
+  for (std::size_t a = 0; a < 3; ++a) {
+    const std::size_t c = 3 * m + a;
+    out.x.insert(out.x.end(), cs.x.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames),
+                 cs.x.begin() + static_cast<std::ptrdiff_t>((c + 1) * cs.n_frames));
+    out.valid.insert(out.valid.end(), cs.valid.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames),
+                     cs.valid.begin() + static_cast<std::ptrdiff_t>((c + 1) * cs.n_frames));
+    if (gap_every)
+      for (std::size_t f = 0; f < cs.n_frames; f += gap_every) out.valid[(out.n_channels - 3 + a) * cs.n_frames + f] = 0;
+  }
+  return out;
+}
+
 double max_valid_error(const ChannelSet& cs, const std::vector<double>& d) {
   double worst = 0;
   for (std::size_t i = 0; i < cs.x.size(); ++i)
@@ -586,6 +603,97 @@ TEST(MocarcDct, GapFillMinimisesTheSecondDifference) {
   EXPECT_EQ(x, std::vector<double>(32, 0.0));
 }
 
+// spec §3.4 (version 10): a marker held twice is coded once. The copy's segments are the header byte 0x20 and the
+// source channel; it decodes exactly as its source; a channel that differs in one sample, or is valid where the
+// source is not, is coded itself. Copies of themselves, of copies, of all-gap segments, with trailing bytes or other
+// header bits, and a copy in version 9, are damaged; a reference may name a copy (it has the source's coefficients).
+TEST(MocarcDct, CopySegments) {
+  using detail::dct::kFormatVersion;
+  using detail::dct::kNoReference;
+  ChannelSet base = make_channels(2600, 9, 0.2, 0.0, 21);  // markers 0, 1, 2 (two blocks)
+  for (std::size_t f = 300; f < 340; ++f) base.valid[0 * base.n_frames + f] = base.valid[1 * base.n_frames + f] = base.valid[2 * base.n_frames + f] = 0;
+  ChannelSet cs = with_duplicate_marker(base, 0, 11);  // marker 3: marker 0 with more gaps: copies
+  cs = with_duplicate_marker(cs, 1);                   // marker 4: marker 1, but one sample differs
+  cs.x[(3 * 4 + 1) * cs.n_frames + 1234] += 1e-9;
+  cs = with_duplicate_marker(cs, 2);                   // marker 5: marker 2, valid in marker 2's gap
+  for (std::size_t a = 0; a < 3; ++a) cs.valid[(15 + a) * cs.n_frames + 310] = 1, cs.x[(15 + a) * cs.n_frames + 310] = 5.0;
+  for (std::size_t f = 0; f < cs.n_frames; ++f) cs.valid[8 * cs.n_frames + f] = 0;  // channel 8: all gap
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok()) << enc.error().message;
+  const EncodedLayout& L = enc->layout;
+  ASSERT_EQ(L.n_blocks, 2u);
+  EXPECT_EQ(std::get<std::int64_t>(L.params[0].second), kFormatVersion);
+  // Channel by channel and block by block: 9-11 copy 0-2; 12 and 14 copy 3 and 5, 13 copies 4 in block 1 only (its
+  // difference is at frame 1234); 15 and 16 copy 6 and 7 in block 1 only (valid at frame 310); 17 never (8 is all-gap).
+  auto source = [](std::size_t c, std::size_t b) -> int {
+    if (c >= 9 && c < 15 && (c != 13 || b == 1)) return static_cast<int>(c - 9);
+    if ((c == 15 || c == 16) && b == 1) return static_cast<int>(c - 9);
+    return -1;
+  };
+  for (std::size_t b = 0; b < L.n_blocks; ++b)
+    for (std::size_t c = 0; c < cs.n_channels; ++c) {
+      const std::vector<std::uint8_t>& g = enc->segments[c * L.n_blocks + b];
+      if (const int r = source(c, b); r >= 0) {
+        EXPECT_EQ(g, (std::vector<std::uint8_t>{0x20, static_cast<std::uint8_t>(r)})) << "channel " << c << " block " << b;
+      } else {
+        EXPECT_NE(g[0], 0x20) << "channel " << c << " block " << b;
+      }
+    }
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok()) << dec.error().message;
+  for (std::size_t b = 0; b < L.n_blocks; ++b)
+    for (std::size_t c = 9; c < cs.n_channels; ++c) {
+      const int r = source(c, b);
+      if (r < 0) continue;
+      for (std::size_t f = b * L.block_frames; f < std::min(cs.n_frames, (b + 1) * L.block_frames); ++f) {
+        ASSERT_EQ((*dec)[c * cs.n_frames + f], (*dec)[static_cast<std::size_t>(r) * cs.n_frames + f]) << "channel " << c << " frame " << f;
+      }
+    }
+  const ChannelErrors e = measure_errors(cs, *dec);
+  for (std::size_t c = 0; c < cs.n_channels; ++c) EXPECT_LE(e.max_abs_error[c], 0.5) << "channel " << c;
+  EXPECT_EQ(enc->max_abs_error, e.max_abs_error);  // the encoder's own measure of the copies is the decoder's
+
+  auto damaged = [&](std::size_t c, std::vector<std::uint8_t> bytes, std::int64_t version = kFormatVersion) {
+    EncodedSet bad = *enc;
+    bad.segments[c * L.n_blocks + 0] = std::move(bytes);
+    bad.layout.params[0].second = version;
+    return !decode_all(dct_scheme(), bad).ok();
+  };
+  EXPECT_TRUE(damaged(9, {0x20, 9}));         // itself
+  EXPECT_TRUE(damaged(9, {0x20, 0x80, 0x01}));  // channel 128: none
+  EXPECT_TRUE(damaged(9, {0x20, 0x00, 0x00}));  // trailing byte
+  EXPECT_TRUE(damaged(9, {0x20}));            // no channel
+  EXPECT_TRUE(damaged(9, {0x21, 0x00}));      // other bits with bit 5
+  EXPECT_TRUE(damaged(9, {0x20, 10}));        // channel 10 is a copy (of 1)
+  EXPECT_TRUE(damaged(9, {0x20, 8}));         // channel 8 is all-gap
+  EXPECT_TRUE(damaged(9, {0x20, 0x00}, 9));   // version 9: bit 5 is reserved
+  EXPECT_FALSE(damaged(9, {0x20, 0x03}));     // another channel: fine
+  // A reference through a copy: a predicted segment (one byte of reference channel) now names a copy of its
+  // reference instead, and decodes the same.
+  std::size_t who = kNoReference, ref = kNoReference;
+  for (std::size_t c = 0; c < 9 && who == kNoReference; ++c) {
+    const std::vector<std::uint8_t>& g = enc->segments[c * L.n_blocks];
+    if (g[0] != 0xFF && (g[0] & 0x87) != 0 && (g[0] & 0x80) == 0 && g.size() > 2 && g[1] < 0x80) who = c, ref = g[1];
+  }
+  ASSERT_NE(who, kNoReference) << "no predicted segment with a one-byte reference";
+  EncodedSet through = *enc;
+  const std::size_t spare = 17;  // marker 5's z, coded itself and referenced by none: becomes a copy of the reference
+  through.segments[spare * L.n_blocks] = {0x20, static_cast<std::uint8_t>(ref)};
+  through.segments[who * L.n_blocks][1] = static_cast<std::uint8_t>(spare);
+  DecodeRequest req;
+  req.channels = {who};
+  req.frame_begin = 0;
+  req.frame_end = L.block_frames;
+  std::vector<double> got(L.block_frames);
+  const SegmentFetcher fetch = [&](std::size_t c, std::size_t b) -> Result<std::vector<std::uint8_t>> {
+    return through.segments[c * L.n_blocks + b];
+  };
+  ASSERT_TRUE(dct_scheme().decode(through.layout, fetch, req, got).ok());
+  for (std::size_t f = 0; f < L.block_frames; ++f) ASSERT_EQ(got[f], (*dec)[who * cs.n_frames + f]) << f;
+}
+
 TEST(MocarcDct, RejectsBadLayouts) {
   const ChannelSet cs = make_channels(100, 3, 0.2, 0.0, 10);
   EncodeOptions o;
@@ -717,9 +825,10 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   ChannelSet synthetic = make_channels(4771, 6, 0.3, 0.05, 14, 500.0);
   for (std::size_t f = 0; f < synthetic.n_frames; ++f) synthetic.valid[5 * synthetic.n_frames + f] = 0;  // an all-gap channel
   const ChannelSet dance = dance_channels(4771);
-  for (const int run : {0, 1, 2}) {
+  const ChannelSet twice = with_duplicate_marker(synthetic, 0, 7);  // copy segments (spec §3.4, version 10)
+  for (const int run : {0, 1, 2, 3}) {
     const bool rate = run == 1;
-    const ChannelSet& cs = run == 2 ? dance : synthetic;
+    const ChannelSet& cs = run == 2 ? dance : run == 3 ? twice : synthetic;
     test::TempDir dir;
     EncodeOptions o;
     o.target = rate ? Target{TargetKind::max_error_rate, 1e-3} : Target{TargetKind::max_abs_error, 0.5};
@@ -728,7 +837,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
     auto dec = decode_all(dct_scheme(), *enc);
     ASSERT_TRUE(dec.ok());
     const EncodedLayout& L = enc->layout;
-    std::size_t explicit_steps = 0, predicted = 0, predicted2 = 0;
+    std::size_t explicit_steps = 0, predicted = 0, predicted2 = 0, copies = 0;
     {
       std::ofstream meta(dir.file("meta.txt"));
       meta.precision(17);
@@ -737,6 +846,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
            << "\nn_blocks " << L.n_blocks << "\n";
       for (std::size_t i = 0; i < enc->segments.size(); ++i) {
         const std::vector<std::uint8_t>& g = enc->segments[i];
+        copies += g[0] == 0x20;
         explicit_steps += g[0] != 0xFF && (g[0] & 0x80) != 0;
         predicted += g[0] != 0xFF && (g[0] & 0x07) != 0;
         predicted2 += g[0] != 0xFF && (g[0] & 0x08) != 0;
@@ -750,6 +860,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
     if (run == 2) {
       EXPECT_GT(predicted2, 0u);
     }
+    EXPECT_EQ(copies, run == 3 ? 3 * L.n_blocks : 0u) << "run " << run;
     if (rate) EXPECT_GT(explicit_steps, 0u);
     else EXPECT_EQ(explicit_steps, 0u);
     const std::string cmd = std::string("/usr/bin/python3 ") + MOCARC_SOURCE_DIR + "/tests/python/check_mocarc_dct.py " +

@@ -1470,6 +1470,27 @@ MOCARC_CLONES std::size_t encode_segment_finish(const SegmentDraft& d, std::span
   return static_cast<std::size_t>(std::count_if(q.begin(), q.end(), [](std::int64_t v) { return v != 0; }));
 }
 
+// spec §3.4: the earliest channel of `earlier` (not copies themselves) that channel c of the block [f0, f0 + n) may
+// copy: valid wherever c is, with c's values there exactly, and the same plan (so its bound is c's too). None if
+// c has no valid sample in the block.
+std::size_t copy_source(const ChannelSet& cs, std::size_t c, std::size_t f0, std::size_t n, std::span<const std::size_t> earlier,
+                        std::span<const ChannelPlan> plans) {
+  const double* x = cs.x.data() + c * cs.n_frames + f0;
+  const std::uint8_t* valid = cs.valid.data() + c * cs.n_frames + f0;
+  const std::size_t first = static_cast<std::size_t>(std::find(valid, valid + n, std::uint8_t{1}) - valid);
+  if (first == n) return kNoReference;
+  for (std::size_t r : earlier) {
+    if (plans[r].bound_shift != plans[c].bound_shift || plans[r].step_code != plans[c].step_code) continue;
+    const double* xr = cs.x.data() + r * cs.n_frames + f0;
+    const std::uint8_t* vr = cs.valid.data() + r * cs.n_frames + f0;
+    if (!vr[first] || xr[first] != x[first]) continue;
+    bool same = true;
+    for (std::size_t t = first; t < n && same; ++t) same = !valid[t] || (vr[t] && xr[t] == x[t]);
+    if (same) return r;
+  }
+  return kNoReference;
+}
+
 class MocarcDct final : public Scheme {
  public:
   std::string_view name() const override { return kDefaultScheme; }
@@ -1493,8 +1514,15 @@ class MocarcDct final : public Scheme {
                     std::vector<SegmentStats>& stats, unsigned threads) const {
     const std::size_t f0 = b * L.block_frames, f1 = std::min(cs.n_frames, f0 + L.block_frames), n = f1 - f0;
     std::vector<std::size_t> chans;
-    for (std::size_t c = 0; c < cs.n_channels; ++c)
-      if (c % 3 == axis) chans.push_back(c);
+    // spec §3.4: a channel whose valid samples are those of an earlier one of the axis, at frames where that one is
+    // valid too, and with the same plan, is a copy of it (the second of two markers a C3D file holds twice: 48 of
+    // c3dorg/Walking_Hybrid_2.c3d's 73). Its decoded samples are the source's, within the source's bound of its own.
+    std::vector<std::pair<std::size_t, std::size_t>> copies;  // (channel, source)
+    for (std::size_t c = axis; c < cs.n_channels; c += 3) {
+      const std::size_t r = copy_source(cs, c, f0, n, chans, plans);
+      if (r != kNoReference) copies.emplace_back(c, r);
+      else chans.push_back(c);
+    }
     // Indexed by channel; the other axes' stay empty (all gap). This axis' drafts take their arrays from a pool
     // kept per thread, one per channel of an axis, and give them back at the end: no allocation and zero-filling
     // of fresh memory per block and axis (choreonet/14 at 0.5 mm: encode 425.7 -> 411.5 M instructions, callgrind).
@@ -1537,6 +1565,9 @@ class MocarcDct final : public Scheme {
         height[drafts[y].reference] = std::max(height[drafts[y].reference], h);
       }
     }
+    std::vector<std::vector<double>> source_rec(cs.n_channels);
+    for (const auto& [c, r] : copies)
+      if (set.decoded.empty() && !stats.empty()) source_rec[r].resize(n);
     for (std::size_t lo = 0; lo < order.size();) {
       std::size_t hi = lo;
       while (hi < order.size() && depth[order[hi]] == depth[order[lo]]) ++hi;
@@ -1570,8 +1601,10 @@ class MocarcDct final : public Scheme {
           std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
           seg.clear();
           std::array<std::size_t, 2> refs;
-          const std::span<double> decoded =
+          // A copy's source keeps its samples for the copy (its stats) when set.decoded does not.
+          std::span<double> decoded =
               set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
+          if (decoded.empty() && !stats.empty() && !source_rec[c].empty()) decoded = std::span<double>(source_rec[c]);
           kept[c * L.n_blocks + b] = encode_segment_finish(
               d, std::span(cs.x.data() + c * cs.n_frames + f0, n), std::span(cs.valid.data() + c * cs.n_frames + f0, n),
               ref[i], ref2[i], base_bound, seg, final_q[c], decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0,
@@ -1582,6 +1615,18 @@ class MocarcDct final : public Scheme {
         }
       });
       lo = hi;
+    }
+    for (const auto& [c, r] : copies) {
+      std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
+      seg.clear();
+      write_copy_segment(r, seg);
+      kept[c * L.n_blocks + b] = 0;
+      const std::span<const double> rec =
+          set.decoded.empty() ? std::span<const double>(source_rec[r]) : std::span<const double>(set.decoded.data() + r * cs.n_frames + f0, n);
+      if (!set.decoded.empty()) std::copy(rec.begin(), rec.end(), set.decoded.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0));
+      if (!stats.empty())
+        stats[c * L.n_blocks + b] = segment_stats(std::span(cs.x.data() + c * cs.n_frames + f0, n), rec,
+                                                  std::span(cs.valid.data() + c * cs.n_frames + f0, n), n, 3 * static_cast<std::uint64_t>(f0) + axis);
     }
   }
 };

@@ -17,7 +17,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 9;       // spec §2: params "version" (3 to 8 are decoded too, spec §9)
+inline constexpr std::int64_t kFormatVersion = 10;      // spec §2: params "version" (3 to 9 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -36,8 +36,11 @@ inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bou
 // spec §3 (version 7): the header byte. Bit 7: bound_shift and step_code follow (else 0 and the version's default
 // step code); bits 0-2: the weight code (0: no reference; 1-5: a reference with weight kCodedWeights[code]; 6: a
 // reference with a weight byte); bit 3: a second reference follows (version 7; only with a first one); bit 4: the
-// coded values are dependently quantized (version 9, spec §3.3); bits 5-6 are 0 (versions 7 and 8: bits 4-6;
-// version 6: bits 3-6).
+// coded values are dependently quantized (version 9, spec §3.3); bit 6 is 0 (version 9: bits 5-6; versions 7 and 8:
+// bits 4-6; version 6: bits 3-6). Version 10: the header byte 0x20 (bit 5 alone) is a copy segment, the block's
+// samples of another channel (spec §3.4); bit 5 with any other bit is damaged.
+inline constexpr std::uint8_t kCopySegment = 0x20;
+inline constexpr std::uint8_t kHeaderReservedV10 = 0x40;
 inline constexpr std::uint8_t kHeaderExplicitStep = 0x80;
 inline constexpr std::uint8_t kHeaderSecondReference = 0x08;
 inline constexpr std::uint8_t kHeaderDependent = 0x10;
@@ -232,6 +235,7 @@ struct SegmentSymbols {
   int weight2 = 0;                                 // spec §3.1: its weight w2 (-128..127, not 0), w2 / 16
   bool half_steps = false;                         // version 9: q in units of step / 2 (spec §3.3)
   bool dependent = false;                          // version 9: the coded values are dependently quantized (§3.3)
+  std::size_t copy_of = kNoReference;              // version 10: a copy of this channel's segment (spec §3.4)
   std::vector<std::int64_t> coefficients;          // K coded values d (spec §3.1, §3.3)
   std::vector<std::pair<std::uint32_t, std::int64_t>> corrections;  // (frame in block, value), increasing frames
 };
@@ -241,6 +245,8 @@ struct SegmentSymbols {
 // nullptr: the table's); final_models, if not null, receives the segment's final correction models.
 void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out,
                    const CorrectionModels* init = nullptr, CorrectionModels* final_models = nullptr);
+// spec §3.4 (version 10): a copy segment, the block's samples of channel `source`.
+void write_copy_segment(std::size_t source, std::vector<std::uint8_t>& out);
 // The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of ModelsV8's
 // fields, version 8's): counts[i][b] += 1 for every decision b with model i. What the initial table is trained
 // from (bench/mocarc_train_init.cpp). counts must have sizeof(ModelsV8) / 2 entries.

@@ -283,6 +283,11 @@ MOCARC_CLONES void write_segment(const SegmentSymbols& s, std::size_t n, std::ve
   out.insert(out.end(), raw_part.rbegin(), raw_part.rend());
 }
 
+void write_copy_segment(std::size_t source, std::vector<std::uint8_t>& out) {
+  out.push_back(kCopySegment);  // spec §3.4
+  put_leb128(out, source);
+}
+
 void count_model_bits(const SegmentSymbols& s, std::size_t n, std::span<std::array<std::uint64_t, 2>> counts,
                       bool count_corrections) {
   ModelsV8 m;
@@ -446,8 +451,24 @@ namespace {
 // spec §3 (versions 6 and 7): the header byte and its optional fields; pos: where the body starts.
 Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, std::int64_t version, std::size_t& pos) {
   const std::uint8_t h = bytes[0];
-  if ((h & (version >= 9 ? kHeaderReserved : version >= 7 ? kHeaderReservedV7 : kHeaderReservedV6)) != 0)
-    return verification_error("mocarc-dct segment: reserved header bits are set");
+  s.copy_of = kNoReference;
+  if (version >= 10 && (h & kCopySegment) != 0) {
+    // spec §3.4: the header byte alone, then the source channel (LEB128), which ends the segment.
+    if (h != kCopySegment) return verification_error("mocarc-dct segment: a copy's header byte has other bits set");
+    pos = 1;
+    std::string what;
+    const std::optional<std::uint64_t> r = get_leb128(bytes, pos, what);
+    if (!r) return verification_error("mocarc-dct segment: copied channel " + what);
+    if (pos != bytes.size()) return verification_error("mocarc-dct copy segment has trailing bytes");
+    s.copy_of = static_cast<std::size_t>(*r);
+    s.reference = s.reference2 = kNoReference;
+    return {};
+  }
+  const std::uint8_t reserved = version >= 10 ? kHeaderReservedV10
+                                : version >= 9 ? kHeaderReserved
+                                : version >= 7 ? kHeaderReservedV7
+                                               : kHeaderReservedV6;
+  if ((h & reserved) != 0) return verification_error("mocarc-dct segment: reserved header bits are set");
   s.half_steps = version >= 9;
   s.dependent = version >= 9 && (h & kHeaderDependent) != 0;
   const unsigned wc = h & kHeaderWeightMask;
@@ -511,6 +532,7 @@ Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, Segme
                        const CorrectionModels* init, CorrectionModels* final_models) {
   std::size_t pos = 0;
   MOCARC_TRY(read_header_v6(bytes, s, version, pos));
+  if (s.copy_of != kNoReference) return {};  // spec §3.4: no body; resolve_segment takes the copied segment's
   const std::span<const std::uint8_t> body = bytes.subspan(pos);
   if (version >= 8) return read_body_v6<ContextsV8, ModelsV8>(body, n, s, version, init, final_models);
   return read_body_v6<ContextsV4, Models>(body, n, s, version, init, final_models);
@@ -529,7 +551,7 @@ Status read_all_gap(std::span<const std::uint8_t> bytes, bool& all_gap) {
 }  // namespace
 
 Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap, std::int64_t version) {
-  s.reference = s.reference2 = kNoReference;
+  s.reference = s.reference2 = s.copy_of = kNoReference;
   MOCARC_TRY(read_all_gap(bytes, all_gap));
   if (all_gap || version < 7) return {};  // no correction models from the references: read_segment alone decodes them
   std::size_t pos = 0;
@@ -544,6 +566,7 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   s.weight2 = 0;
   s.half_steps = false;  // versions before 9 (read_header_v6 sets both for version 9)
   s.dependent = false;
+  s.copy_of = kNoReference;
   MOCARC_TRY(read_all_gap(bytes, all_gap));
   if (all_gap) return {};
   if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models);
@@ -736,6 +759,28 @@ MOCARC_CLONES Status resolve_segment(std::span<ResolvedSegment> segs, const std:
     SegmentSymbols head;
     st = read_segment_references(data, head, p.all_gap, version);
     if (!st) return error(c, st.error().message);
+    if (const std::size_t r = head.copy_of; r != kNoReference) {
+      // spec §3.4: the copied segment's symbols, coefficients and final correction models. Its segment must be
+      // neither a copy (looked at before it is resolved, so that copies cannot loop) nor all-gap; a copy adds no
+      // link to a chain of references.
+      if (r >= segs.size() || r == c) return error(c, "copied channel " + std::to_string(r) + " is invalid");
+      auto rb = bytes(r);
+      if (!rb) return rb.error();
+      SegmentSymbols source;
+      bool source_gap = false;
+      st = read_segment_references(*rb, source, source_gap, version);
+      if (!st) return error(r, st.error().message);
+      if (source.copy_of != kNoReference) return error(c, "copied channel " + std::to_string(r) + " is a copy");
+      if (source_gap) return error(c, "copied channel " + std::to_string(r) + " is all-gap");
+      MOCARC_TRY(resolve_segment(segs, bytes, r, n, version, links, error));
+      p.symbols = segs[r].symbols;
+      p.symbols.copy_of = r;
+      p.q = segs[r].q;
+      p.models = segs[r].models;
+      p.chain = segs[r].chain;
+      p.done = true;
+      return {};
+    }
     if (head.reference != kNoReference) MOCARC_TRY(reference(head.reference, "reference"));
     if (head.reference2 != kNoReference) MOCARC_TRY(reference(head.reference2, "second reference"));
     const CorrectionModels* init = head.reference != kNoReference ? &segs[head.reference].models : nullptr;
