@@ -12,8 +12,8 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 10  # spec §2: the codec parameter "version" mocarc writes
-VERSIONS = (3, 4, 5, 6, 7, 8, 9, 10)  # the versions this decoder reads (spec §9: versions 3 to 9's archives stay readable)
+VERSION = 11  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4, 5, 6, 7, 8, 9, 10, 11)  # the versions this decoder reads (spec §9: versions 3 to 10's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
@@ -943,9 +943,21 @@ def parse_header(data, version=VERSION):
         if pos != len(data):
             raise ValueError("copy segment has trailing bytes")
         return {"copy_of": r}
+    if version >= 11 and h & 0x40:                                        # spec §3.5: a time-domain segment
+        if h & 0x3F:
+            raise ValueError("a time-domain header byte has other bits set")
+        seg = {"time_domain": True, "bound_shift": 0, "reference": None, "reference2": None, "copy_of": None}
+        if h & 0x80:
+            if len(data) < 2:
+                raise ValueError("segment is shorter than its header")
+            seg["bound_shift"], pos = data[1], 2
+        if pos >= len(data):
+            raise ValueError("segment has no body")
+        seg["body_at"] = pos
+        return seg
     seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE if version >= 9 else DEFAULT_STEP_CODE_V8,
            "reference": None, "weight": 1 << WEIGHT_SHIFT, "reference2": None, "weight2": 0, "copy_of": None}
-    if h & (0x40 if version >= 10 else 0x60 if version >= 9 else 0x70 if version >= 7 else 0x78):
+    if h & (0 if version >= 11 else 0x40 if version >= 10 else 0x60 if version >= 9 else 0x70 if version >= 7 else 0x78):
         raise ValueError("reserved header bits are set")
     seg["dependent"] = version >= 9 and bool(h & 0x10)                    # spec §3.3 (version 9)
     wc = h & 7
@@ -994,9 +1006,9 @@ def tree_context(k, N, csum):
     return tree_band_group(k, N) * REST_ROWS + rest_row(csum)
 
 
-def _tree_coefficient(rc, probs, off, k, N, csum):
-    """spec §6.2 (version 8): |q| and its sign from the tree symbol S, an escape, the direct bits."""
-    base = off["tree"] + tree_context(k, N, csum) * TREE_NODES
+def _tree_coefficient(rc, probs, off, context, csum):
+    """spec §6.2 (version 8): |q| and its sign from the tree symbol S of a context, an escape, the direct bits."""
+    base = off["tree"] + context * TREE_NODES
     node = 0
     for _ in range(TREE_LEVELS):
         node = 2 * node + 1 + rc.bit(probs, base + node)
@@ -1017,6 +1029,34 @@ def _tree_coefficient(rc, probs, off, k, N, csum):
     return -a if neg else a
 
 
+def _time_values(rc, n):
+    """spec §3.5 (version 11): Q[0] as §4 step 2's DC, then r[t] as tree values of band group 7, the context sums over
+    the previous |r|; Q[t] = 2 Q[t-1] - Q[t-2] + r[t] with Q[-1] = Q[0]."""
+    probs, off = list(INIT_PROBS_V8), OFFSET_V8
+    q0 = 0
+    if rc.bit(probs, off["dc_zero"]):
+        neg = rc.direct(1)
+        a = _gamma(rc, probs, off["dc"])
+        if a >= MAX_MAGNITUDE:
+            raise ValueError("first value out of range")
+        q0 = -a if neg else a
+    Q = [q0]
+    prev1 = prev2 = prev3 = prev4 = 0
+    for t in range(1, n):
+        csum = prev1 + (prev2 + prev3 + prev4 + 1) // 2
+        r = _tree_coefficient(rc, probs, off, (TREE_BAND_GROUPS - 1) * REST_ROWS + rest_row(csum), csum)
+        if rc.overrun:
+            raise ValueError("segment is truncated")
+        v = 2 * Q[t - 1] - Q[t - 2 if t >= 2 else 0] + r
+        if abs(v) >= MAX_MAGNITUDE:
+            raise ValueError("value out of range")
+        Q.append(v)
+        prev4, prev3, prev2, prev1 = prev3, prev2, prev1, min(abs(r), 1 << 20)
+    if not rc.finished_cleanly():
+        raise ValueError("segment is damaged (the coder did not end cleanly)")
+    return Q
+
+
 def parse_segment(data, n, version=VERSION, init_corrections=None):
     """spec §3-§6: the symbols of one segment of a block of n frames, or None for an all-gap block.
 
@@ -1035,6 +1075,9 @@ def parse_segment(data, n, version=VERSION, init_corrections=None):
             raise ValueError("a copy segment has no body: it decodes as its source (spec §3.4, _resolve)")
         body = data[seg["body_at"]:]                                      # spec §3.2
         rc = RangeDecoder64(body, RawBits(body, backward=True), backward=True)
+        if seg.get("time_domain"):
+            seg["Q"] = _time_values(rc, n)
+            return seg
     elif len(data) < (4 if version >= 5 else 7):
         raise ValueError("segment is shorter than its header")
     else:
@@ -1079,7 +1122,7 @@ def parse_segment(data, n, version=VERSION, init_corrections=None):
     for k in range(1, K):
         csum = prev1 + (prev2 + prev3 + prev4 + 1) // 2                   # spec §6.1
         if version >= 8:
-            q[k] = _tree_coefficient(rc, probs, off, k, N, csum)
+            q[k] = _tree_coefficient(rc, probs, off, tree_context(k, N, csum), csum)
             if rc.overrun:
                 raise ValueError("segment is truncated")
             prev4, prev3, prev2, prev1 = prev3, prev2, prev1, min(abs(q[k]), 1 << 20)
@@ -1152,6 +1195,8 @@ def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
                 raise ValueError("copied channel %d is all-gap" % r)
             if source.get("copy_of") is not None:
                 raise ValueError("copied channel %d is a copy" % r)
+            if source.get("time_domain"):
+                raise ValueError("copied channel %d is time-domain" % r)
             out = _resolve(fetch(r), n, fetch, r, links, version, cache)  # a copy adds no link
             if channel is not None:
                 cache[channel] = out
@@ -1167,6 +1212,8 @@ def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
         ref, ref_q, ref_chain = _resolve(fetch(r), n, fetch, r, links + 1, version, cache)
         if ref is None:
             raise ValueError("reference channel %d is all-gap" % r)
+        if ref.get("time_domain"):
+            raise ValueError("reference channel %d is time-domain" % r)
         resolved.append((ref, ref_q, ref_chain))
     if version >= 7:
         seg = parse_segment(data, n, version, resolved[0][0]["correction_models"] if resolved else None)
@@ -1174,6 +1221,10 @@ def _resolve(data, n, fetch, channel, links, version=VERSION, cache=None):
         if channel is not None:
             cache[channel] = (None, [], 0)
         return None, [], 0
+    if seg.get("time_domain"):                                             # spec §3.5: no coefficients
+        if channel is not None:
+            cache[channel] = (seg, [], 0)
+        return seg, [], 0
     chain = max([c + 1 for _, _, c in resolved], default=0)
     if links + chain > MAX_REFERENCE_DEPTH:
         raise ValueError("chain of references is longer than %d" % MAX_REFERENCE_DEPTH)
@@ -1217,6 +1268,8 @@ def decode_segment(data, n, bound, fetch=None, channel=None, version=VERSION, ca
     if seg is None:
         return np.zeros(n)
     seg_bound = bound * 2.0 ** (-seg["bound_shift"] / 8.0)                # spec §3
+    if seg.get("time_domain"):                                             # spec §3.5
+        return np.array(seg["Q"], dtype=np.float64) * (2.0 * seg_bound)
     step = seg_bound * 2.0 ** ((seg["step_code"] - STEP_CODE_BIAS) / 16.0)  # spec §3
     N = transform_length(n)
     coef = np.zeros(N)

@@ -57,6 +57,25 @@ with open(sys.argv[1], "w") as f:
         f.write("\t".join([str(i + 1), "%.2f" % t] + p + q + p + s) + "\n")
 PY
 fi
+if [ ! -f "$src/jumpy.trc" ]; then  # mocarc-dct version 11's time-domain segments (spec §3.5): G jumps between points
+  python3 - "$src/jumpy.trc" <<'PY'
+import math, sys
+n, rate = 300, 100
+with open(sys.argv[1], "w") as f:
+    f.write("PathFileType\t4\t(X/Y/Z)\tjumpy.trc\n")
+    f.write("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n")
+    f.write("%d\t%d\t%d\t2\tmm\t%d\t1\t%d\n" % (rate, rate, n, rate, n))
+    f.write("Frame#\tTime\tP\t\t\tG\t\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\n")
+    for i in range(n):
+        t = i / rate
+        p = ["%.5f" % (400 + 80 * math.sin(1.3 * t)), "%.5f" % (700 + 30 * math.cos(2.1 * t)), "%.5f" % (950 + 5 * t)]
+        k = (i // 7) * 2654435761 % 1000       # the point G stands for changes every 7 frames
+        g = ["%.5f" % (k * 3.1 + 20 * t), "%.5f" % ((k * 7) % 1000 * 1.7 - 9 * t), "%.5f" % ((k * 13) % 1000 + 0.5 * i)]
+        if i % 11 == 5:
+            g = ["", "", ""]
+        f.write("\t".join([str(i + 1), "%.2f" % t] + p + g) + "\n")
+PY
+fi
 if [ ! -f "$src/cmu_85_02_slice.trc" ]; then
   "$M" pack "$root/samples/cmu_85_02_dance.c3d" -o "$tmp/fine.mocarc" --max-error 0.001 >/dev/null
   "$M" unpack "$tmp/fine.mocarc" -o "$src/cmu_85_02_slice.trc" --from 1 --to 3 >/dev/null
@@ -80,3 +99,4 @@ make "cmu-slice-mocarc-dct-v$dct" "$src/cmu_85_02_slice.trc" --scheme mocarc-dct
 make cmu-slice-study-fft "$src/cmu_85_02_slice.trc" --scheme study-fft --window 64 --max-error 1
 make "eb015pi-mocarc-dct-v$dct" "$root/samples/Eb015pi.c3d" --scheme mocarc-dct --max-error 0.5
 if [ "$dct" -ge 10 ]; then make "duplicate-mocarc-dct-v$dct" "$src/duplicate.trc" --scheme mocarc-dct --max-error 0.1; fi
+if [ "$dct" -ge 11 ]; then make "jumpy-mocarc-dct-v$dct" "$src/jumpy.trc" --scheme mocarc-dct --max-error 0.5; fi

@@ -75,6 +75,20 @@ ChannelSet dance_channels(std::size_t frames) {
   return cs;
 }
 
+// Two markers over `frames` frames: marker 0 smooth, marker 1 the points of an unlabelled trajectory, which jumps
+// to another place every 7 frames (btkdata/Gait.trc has such), with a gap every 11th frame.
+ChannelSet jumpy_channels(std::size_t frames) {
+  ChannelSet cs = make_channels(frames, 6, 0.2, 0.0, 5);
+  for (std::size_t a = 0; a < 3; ++a)
+    for (std::size_t f = 0; f < frames; ++f) {
+      const std::size_t k = (f / 7) * 2654435761u % 1000;
+      double& v = cs.x[(3 + a) * frames + f];
+      v = static_cast<double>((k * (3 + 4 * a)) % 1000) * 3.1 + 0.2 * static_cast<double>(f);
+      if (f % 11 == 5) cs.valid[(3 + a) * frames + f] = 0;
+    }
+  return cs;
+}
+
 // cs with one more marker: a copy of marker m (its three channels), with its own extra gaps every `gap_every`
 // frames (0: none).
 ChannelSet with_duplicate_marker(const ChannelSet& cs, std::size_t m, std::size_t gap_every = 0) {
@@ -694,6 +708,64 @@ TEST(MocarcDct, CopySegments) {
   for (std::size_t f = 0; f < L.block_frames; ++f) ASSERT_EQ(got[f], (*dec)[who * cs.n_frames + f]) << f;
 }
 
+// spec §3.5 (version 11): the points of an unlabelled trajectory are coded in the time domain, within the bound; the
+// values a time-domain segment holds are the ones written; bit 6 with other bits, a value past 2^62, a truncated
+// body, a reference to or a copy of a time-domain segment, and one in version 10, are damaged.
+TEST(MocarcDct, TimeDomainSegments) {
+  using namespace detail::dct;
+  const ChannelSet cs = jumpy_channels(1500);
+  EncodeOptions o;
+  o.target.value = 0.5;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok()) << enc.error().message;
+  const EncodedLayout& L = enc->layout;
+  for (std::size_t c = 0; c < cs.n_channels; ++c)
+    EXPECT_EQ(enc->segments[c * L.n_blocks][0] == 0x40, c >= 3) << "channel " << c;
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok()) << dec.error().message;
+  const ChannelErrors e = measure_errors(cs, *dec);
+  for (std::size_t c = 0; c < cs.n_channels; ++c) EXPECT_LE(e.max_abs_error[c], 0.5) << "channel " << c;
+  EXPECT_EQ(enc->max_abs_error, e.max_abs_error);  // the encoder's own measure is the decoder's
+
+  // The values, and the range check on Q[t] = 2 Q[t-1] - Q[t-2] + r[t].
+  const std::int64_t big = std::int64_t{1} << 60;
+  std::vector<std::uint8_t> bytes;
+  write_time_segment(3, std::vector<std::int64_t>{-5, big, 2 * big, 2 * big - 7}, bytes);
+  EXPECT_EQ(bytes[0], 0xC0);
+  EXPECT_EQ(bytes[1], 3);
+  SegmentSymbols s;
+  bool all_gap = false;
+  ASSERT_TRUE(read_segment(bytes, 4, s, all_gap).ok());
+  EXPECT_TRUE(s.time_domain);
+  EXPECT_EQ(s.bound_shift, 3u);
+  EXPECT_EQ(s.coefficients, (std::vector<std::int64_t>{-5, big, 2 * big, 2 * big - 7}));
+  EXPECT_FALSE(read_segment(bytes, 4, s, all_gap, 10).ok());  // version 10: bit 6 is reserved
+  bytes.clear();
+  write_time_segment(0, std::vector<std::int64_t>{0, 3 * big, 6 * big}, bytes);  // |Q[2]| = 6 2^60 >= 2^62
+  EXPECT_FALSE(read_segment(bytes, 3, s, all_gap).ok());
+  bytes.clear();
+  write_time_segment(0, std::vector<std::int64_t>{1, 2, 3, 40, 5}, bytes);
+  ASSERT_TRUE(read_segment(bytes, 5, s, all_gap).ok());
+  std::vector<std::uint8_t> other = bytes;
+  other[0] = 0x41;
+  EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
+  other.assign(bytes.begin(), bytes.end() - 1);
+  EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
+
+  // A reference to, or a copy of, a time-domain segment (channel 3) is damaged, and says so.
+  auto damage = [&](std::size_t c, std::vector<std::uint8_t> seg) {
+    EncodedSet bad = *enc;
+    bad.segments[c * L.n_blocks] = std::move(seg);
+    auto d = decode_all(dct_scheme(), bad);
+    return d.ok() ? std::string() : d.error().message;
+  };
+  EXPECT_NE(damage(0, {0x20, 3}).find("time-domain"), std::string::npos) << damage(0, {0x20, 3});
+  std::vector<std::uint8_t> predicted = enc->segments[0];  // channel 0's body, now predicted from channel 3
+  predicted.insert(predicted.begin() + 1, 3);
+  predicted[0] = static_cast<std::uint8_t>(predicted[0] | 1);
+  EXPECT_NE(damage(0, predicted).find("time-domain"), std::string::npos) << damage(0, predicted);
+}
+
 TEST(MocarcDct, RejectsBadLayouts) {
   const ChannelSet cs = make_channels(100, 3, 0.2, 0.0, 10);
   EncodeOptions o;
@@ -826,9 +898,10 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   for (std::size_t f = 0; f < synthetic.n_frames; ++f) synthetic.valid[5 * synthetic.n_frames + f] = 0;  // an all-gap channel
   const ChannelSet dance = dance_channels(4771);
   const ChannelSet twice = with_duplicate_marker(synthetic, 0, 7);  // copy segments (spec §3.4, version 10)
-  for (const int run : {0, 1, 2, 3}) {
+  const ChannelSet jumpy = jumpy_channels(3000);                    // time-domain segments (spec §3.5, version 11)
+  for (const int run : {0, 1, 2, 3, 4}) {
     const bool rate = run == 1;
-    const ChannelSet& cs = run == 2 ? dance : run == 3 ? twice : synthetic;
+    const ChannelSet& cs = run == 2 ? dance : run == 3 ? twice : run == 4 ? jumpy : synthetic;
     test::TempDir dir;
     EncodeOptions o;
     o.target = rate ? Target{TargetKind::max_error_rate, 1e-3} : Target{TargetKind::max_abs_error, 0.5};
@@ -837,7 +910,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
     auto dec = decode_all(dct_scheme(), *enc);
     ASSERT_TRUE(dec.ok());
     const EncodedLayout& L = enc->layout;
-    std::size_t explicit_steps = 0, predicted = 0, predicted2 = 0, copies = 0;
+    std::size_t explicit_steps = 0, predicted = 0, predicted2 = 0, copies = 0, time_domain = 0;
     {
       std::ofstream meta(dir.file("meta.txt"));
       meta.precision(17);
@@ -847,6 +920,7 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
       for (std::size_t i = 0; i < enc->segments.size(); ++i) {
         const std::vector<std::uint8_t>& g = enc->segments[i];
         copies += g[0] == 0x20;
+        time_domain += g[0] == 0x40 || g[0] == 0xC0;
         explicit_steps += g[0] != 0xFF && (g[0] & 0x80) != 0;
         predicted += g[0] != 0xFF && (g[0] & 0x07) != 0;
         predicted2 += g[0] != 0xFF && (g[0] & 0x08) != 0;
@@ -856,7 +930,10 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
       std::ofstream exp(dir.file("expected.f64"), std::ios::binary);
       exp.write(reinterpret_cast<const char*>(dec->data()), static_cast<std::streamsize>(dec->size() * sizeof(double)));
     }
-    EXPECT_GT(predicted, 0u);
+    if (run != 4) {
+      EXPECT_GT(predicted, 0u);
+    }
+    EXPECT_EQ(time_domain > 0, run == 4) << "run " << run << ": " << time_domain;
     if (run == 2) {
       EXPECT_GT(predicted2, 0u);
     }

@@ -302,6 +302,11 @@ MOCARC_CLONES void quantize_all(std::span<const double> v, double inv_step, std:
 // 1.696 / 1.697 / 1.699 / 1.701 (1.0 mm: 1.154 / 1.153 / 1.153 / 1.154 / 1.156); in the probe before it, step codes
 // 149 / 151 / 153 / 155 gave 1.700 / 1.695 / 1.697 / 1.706 (bench/README.md, nineteenth session).
 constexpr double kTrellisLambda = 0.10;
+// spec §3.5: a DCT segment above this many bits per valid sample is also coded in the time domain. The nine dance
+// files' codec bytes at 0.1 / 0.5 / 1.0 mm with 6, 4.5, 3 and 2: 1205420 / 550800 / 374727, 1177494 / 550719 /
+// 374724, 1161144 / 549256 / 374601, 1161111 / 544617 / 373790; 2 cost 5 % of the encode and 3 % of the decode at
+// 0.5 mm, 3 nothing there (bench/README.md, twenty-first session).
+constexpr double kTimeDomainTryBits = 3.0;
 constexpr std::size_t kTrellisMargin = 16;  // coefficients searched beyond the estimate's cutoff (encode_segment_plan)
 constexpr double kMaxLevel = 0x1p59;  // the search's values stay below 2^59 + 2 (half steps below 2^61)
 const std::vector<std::array<double, 16>>& tree_symbol_bits() {
@@ -1470,6 +1475,36 @@ MOCARC_CLONES std::size_t encode_segment_finish(const SegmentDraft& d, std::span
   return static_cast<std::size_t>(std::count_if(q.begin(), q.end(), [](std::int64_t v) { return v != 0; }));
 }
 
+// spec §3.5: the values Q[t] of a time-domain segment of x with bound b: the nearest multiple of 2 b to each valid
+// sample, checked with the decoder's own product (2 b) Q; a gap holds the value before it (the first valid one
+// before the first). False if a sample cannot be held within b or |Q| or a difference would pass 2^58.
+bool time_values(std::span<const double> x, std::span<const std::uint8_t> valid, double b, std::vector<std::int64_t>& Q) {
+  const std::size_t n = x.size();
+  Q.assign(n, 0);
+  const double unit = 2.0 * b;
+  constexpr double kLimit = 0x1p58;
+  std::size_t first = n;
+  for (std::size_t t = 0; t < n; ++t) {
+    if (!valid[t]) {
+      if (t > 0) Q[t] = Q[t - 1];
+      continue;
+    }
+    const double v = std::nearbyint(x[t] / unit);
+    if (!(std::fabs(v) < kLimit)) return false;
+    auto q = static_cast<std::int64_t>(v);
+    if (std::fabs(x[t] - unit * static_cast<double>(q)) > b) {
+      const std::int64_t other = x[t] > unit * static_cast<double>(q) ? q + 1 : q - 1;
+      if (std::fabs(x[t] - unit * static_cast<double>(other)) > b) return false;
+      q = other;
+    }
+    Q[t] = q;
+    if (first == n) first = t;
+  }
+  if (first == n) return false;
+  for (std::size_t t = 0; t < first; ++t) Q[t] = Q[first];
+  return true;
+}
+
 // spec §3.4: the earliest channel of `earlier` (not copies themselves) that channel c of the block [f0, f0 + n) may
 // copy: valid wherever c is, with c's values there exactly, and the same plan (so its bound is c's too). None if
 // c has no valid sample in the block.
@@ -1565,6 +1600,7 @@ class MocarcDct final : public Scheme {
         height[drafts[y].reference] = std::max(height[drafts[y].reference], h);
       }
     }
+    std::vector<std::array<std::size_t, 2>> chosen_refs(cs.n_channels, {kNoReference, kNoReference});
     std::vector<std::vector<double>> source_rec(cs.n_channels);
     for (const auto& [c, r] : copies)
       if (set.decoded.empty() && !stats.empty()) source_rec[r].resize(n);
@@ -1612,9 +1648,41 @@ class MocarcDct final : public Scheme {
           true_depth[c] = 0;
           for (const std::size_t r : refs)
             if (r != kNoReference) true_depth[c] = std::max(true_depth[c], true_depth[r] + 1);
+          chosen_refs[c] = refs;
         }
       });
       lo = hi;
+    }
+    // spec §3.5: a segment that no other names (as a reference or a copy's source) and costs more than
+    // kTimeDomainTryBits per valid sample is also coded in the time domain, and the smaller kept: a channel that
+    // jumps (the unlabelled trajectories of btkdata/Gait.trc: a point of one marker, then of another) costs the DCT
+    // nearly every coefficient and correction, a second-order prediction only its jumps.
+    std::vector<char> named(cs.n_channels, 0);
+    for (std::size_t c : chans)
+      for (const std::size_t r : chosen_refs[c])
+        if (r != kNoReference) named[r] = 1;
+    for (const auto& cr : copies) named[cr.second] = 1;
+    for (std::size_t c : chans) {
+      std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
+      if (named[c] || drafts[c].all_gap) continue;
+      const std::span<const double> x(cs.x.data() + c * cs.n_frames + f0, n);
+      const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
+      const auto n_valid = static_cast<double>(std::count(valid.begin(), valid.end(), std::uint8_t{1}));
+      if (8.0 * static_cast<double>(seg.size()) <= kTimeDomainTryBits * n_valid) continue;
+      const double bound = segment_bound(base_bound, plans[c].bound_shift);
+      thread_local std::vector<std::int64_t> Q;
+      thread_local std::vector<std::uint8_t> alt;
+      if (!time_values(x, valid, bound, Q)) continue;
+      alt.clear();
+      write_time_segment(plans[c].bound_shift, Q, alt);
+      if (alt.size() >= seg.size()) continue;
+      seg.assign(alt.begin(), alt.end());
+      kept[c * L.n_blocks + b] = 0;
+      thread_local std::vector<double> rec;
+      rec.resize(n);
+      for (std::size_t t = 0; t < n; ++t) rec[t] = 2.0 * bound * static_cast<double>(Q[t]);  // spec §3.5, as decoded
+      if (!set.decoded.empty()) std::copy(rec.begin(), rec.end(), set.decoded.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0));
+      if (!stats.empty()) stats[c * L.n_blocks + b] = segment_stats(x, rec, valid, n, 3 * static_cast<std::uint64_t>(f0) + axis);
     }
     for (const auto& [c, r] : copies) {
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];

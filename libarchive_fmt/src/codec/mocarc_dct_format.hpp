@@ -17,7 +17,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 10;      // spec §2: params "version" (3 to 9 are decoded too, spec §9)
+inline constexpr std::int64_t kFormatVersion = 11;      // spec §2: params "version" (3 to 10 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -41,6 +41,8 @@ inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bou
 // samples of another channel (spec §3.4); bit 5 with any other bit is damaged.
 inline constexpr std::uint8_t kCopySegment = 0x20;
 inline constexpr std::uint8_t kHeaderReservedV10 = 0x40;
+// Version 11: bit 6 is a time-domain segment (spec §3.5), with bit 7 (its bound_shift byte) and no other bit.
+inline constexpr std::uint8_t kHeaderTimeDomain = 0x40;
 inline constexpr std::uint8_t kHeaderExplicitStep = 0x80;
 inline constexpr std::uint8_t kHeaderSecondReference = 0x08;
 inline constexpr std::uint8_t kHeaderDependent = 0x10;
@@ -236,6 +238,7 @@ struct SegmentSymbols {
   bool half_steps = false;                         // version 9: q in units of step / 2 (spec §3.3)
   bool dependent = false;                          // version 9: the coded values are dependently quantized (§3.3)
   std::size_t copy_of = kNoReference;              // version 10: a copy of this channel's segment (spec §3.4)
+  bool time_domain = false;                        // version 11: coefficients holds the values Q[t] (spec §3.5)
   std::vector<std::int64_t> coefficients;          // K coded values d (spec §3.1, §3.3)
   std::vector<std::pair<std::uint32_t, std::int64_t>> corrections;  // (frame in block, value), increasing frames
 };
@@ -247,6 +250,8 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
                    const CorrectionModels* init = nullptr, CorrectionModels* final_models = nullptr);
 // spec §3.4 (version 10): a copy segment, the block's samples of channel `source`.
 void write_copy_segment(std::size_t source, std::vector<std::uint8_t>& out);
+// spec §3.5 (version 11): a time-domain segment of the values Q[0 .. n-1] (steps of 2 bound_seg), bound_shift s.
+void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, std::vector<std::uint8_t>& out);
 // The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of ModelsV8's
 // fields, version 8's): counts[i][b] += 1 for every decision b with model i. What the initial table is trained
 // from (bench/mocarc_train_init.cpp). counts must have sizeof(ModelsV8) / 2 entries.

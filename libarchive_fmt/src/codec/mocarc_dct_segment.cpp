@@ -169,6 +169,23 @@ std::uint64_t magnitude(std::int64_t v) {
 
 namespace {
 
+// spec §6.2 (version 8): value q as a tree symbol of context ctx: S's kTreeLevels bits from the root, then the
+// escape (its row by the context sum), the sign, the bits below L - 2.
+template <class Coder>
+[[gnu::always_inline]] inline void put_tree_value(Coder& rc, ModelsV8& m, unsigned ctx, std::uint64_t sum, std::int64_t q) {
+  const std::uint64_t a = magnitude(q);
+  unsigned L = 0;
+  const unsigned S = tree_symbol(a, L);
+  std::uint16_t* tm = m.tree[ctx];
+  // level l's node is 2^l - 1 + (S's first l bits), its decision S's bit l from the top
+#pragma GCC unroll 4
+  for (unsigned l = 0; l < kTreeLevels; ++l)
+    rc.encode_bit(tm[(1u << l) - 1 + (S >> (kTreeLevels - l))], (S >> (kTreeLevels - 1 - l)) & 1);
+  if (S >= 2 * kTreeEscapeLength - 2) put_gamma(rc, m.esc[rest_row(sum)], L - kTreeEscapeLength + 1);
+  if (a != 0) rc.encode_direct(q < 0, 1);
+  if (L >= 2) rc.encode_direct(a, L - 2);
+}
+
 // spec §4-§6: the symbols of a segment's body, through the range coder (write_segment) or the counter of
 // count_model_bits (version 8, the one mocarc writes).
 template <class Coder>
@@ -189,17 +206,7 @@ template <class Coder>
     const std::int64_t q = s.coefficients[k];
     const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
     const std::uint64_t a = magnitude(q);
-    // spec §6.2 (version 8): S's kTreeLevels bits from the root, then the escape, the sign, the bits below L - 2.
-    unsigned L = 0;
-    const unsigned S = tree_symbol(a, L);
-    std::uint16_t* tm = m.tree[tree_context(bands.at(k), sum)];
-    // level l's node is 2^l - 1 + (S's first l bits), its decision S's bit l from the top
-#pragma GCC unroll 4
-    for (unsigned l = 0; l < kTreeLevels; ++l)
-      rc.encode_bit(tm[(1u << l) - 1 + (S >> (kTreeLevels - l))], (S >> (kTreeLevels - 1 - l)) & 1);
-    if (S >= 2 * kTreeEscapeLength - 2) put_gamma(rc, m.esc[rest_row(sum)], L - kTreeEscapeLength + 1);
-    if (a != 0) rc.encode_direct(q < 0, 1);
-    if (L >= 2) rc.encode_direct(a, L - 2);
+    put_tree_value(rc, m, tree_context(bands.at(k), sum), sum, q);
     prev4 = prev3;
     prev3 = prev2;
     prev2 = prev1;
@@ -248,6 +255,17 @@ struct DirectBitCounter {
 }  // namespace
 
 
+namespace {
+// spec §3.2: the range-coded part, then the raw part's bytes from its last to its first (the decoder reads the raw
+// part backwards from the segment's end).
+void append_body(RangeEncoder& rc, std::vector<std::uint8_t>& out) {
+  const std::vector<std::uint8_t>& range_part = rc.finish();
+  const std::vector<std::uint8_t>& raw_part = rc.raw();
+  out.insert(out.end(), range_part.begin(), range_part.end());
+  out.insert(out.end(), raw_part.rbegin(), raw_part.rend());
+}
+}  // namespace
+
 MOCARC_CLONES void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint8_t>& out, const CorrectionModels* init,
                    CorrectionModels* final_models) {
   // spec §3: the header byte, bound_shift and step_code unless they are 0 and the default, the reference channel
@@ -275,12 +293,33 @@ MOCARC_CLONES void write_segment(const SegmentSymbols& s, std::size_t n, std::ve
   RangeEncoder rc;
   code_symbols(s, transform_length(n), m, rc);
   if (final_models) final_models->save(m);
-  // spec §3.2: the range-coded part, then the raw part's bytes from its last to its first (the decoder reads the
-  // raw part backwards from the segment's end).
-  const std::vector<std::uint8_t>& range_part = rc.finish();
-  const std::vector<std::uint8_t>& raw_part = rc.raw();
-  out.insert(out.end(), range_part.begin(), range_part.end());
-  out.insert(out.end(), raw_part.rbegin(), raw_part.rend());
+  append_body(rc, out);
+}
+
+void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, std::vector<std::uint8_t>& out) {
+  // spec §3.5: the header byte, bound_shift unless it is 0.
+  out.push_back(static_cast<std::uint8_t>(kHeaderTimeDomain | (bound_shift != 0 ? kHeaderExplicitStep : 0)));
+  if (bound_shift != 0) out.push_back(static_cast<std::uint8_t>(bound_shift));
+  ModelsV8 m;
+  m.reset();
+  RangeEncoder rc;
+  const std::int64_t q0 = Q.empty() ? 0 : Q[0];
+  rc.encode_bit(m.dc_zero[0], q0 != 0);
+  if (q0 != 0) {
+    rc.encode_direct(q0 < 0, 1);
+    put_gamma(rc, m.dc, magnitude(q0));
+  }
+  std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
+  for (std::size_t t = 1; t < Q.size(); ++t) {
+    const std::int64_t r = Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]);  // the encoder keeps |Q| < 2^60
+    const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
+    put_tree_value(rc, m, tree_context(kTreeBandGroups - 1, sum), sum, r);
+    prev4 = prev3;
+    prev3 = prev2;
+    prev2 = prev1;
+    prev1 = std::min<std::uint64_t>(magnitude(r), 1u << 20);
+  }
+  append_body(rc, out);
 }
 
 void write_copy_segment(std::size_t source, std::vector<std::uint8_t>& out) {
@@ -337,6 +376,71 @@ struct ContextsV8 {
   static constexpr bool kTree = true;
 };
 
+// spec §6.2 (version 8): one value coded as a tree symbol of context ctx (sum: its context sum, for the escape's
+// row), then an escape's length, the sign and the bits below the leading two: its magnitude a and value q. False if
+// the escape is out of range.
+template <class Decoder>
+[[gnu::always_inline]] inline bool get_tree_value(Decoder& rc, ModelsV8& m, unsigned ctx, std::uint64_t sum, std::uint64_t& a,
+                                                  std::int64_t& q) {
+  const unsigned S = rc.template decode_tree<kTreeLevels>(m.tree[ctx]);
+  bool neg = false;
+  if (S >= 2 * kTreeEscapeLength - 2) [[unlikely]] {
+    // L = 7 + v; |q| < 2^62 needs L <= 62
+    std::uint64_t v = 0;
+    if (!get_gamma(rc, m.esc[rest_row(sum)], v) || v > 62 - (kTreeEscapeLength - 1)) return false;
+    const unsigned L = kTreeEscapeLength - 1 + static_cast<unsigned>(v);
+    neg = rc.decode_direct(1) != 0;
+    a = (std::uint64_t{2} << (L - 2)) | (std::uint64_t{S & 1u} << (L - 2)) | rc.decode_direct(L - 2);
+  } else {
+    // S = 0, 1: |q| = S; S = 2 + 2 (L - 2) + msb for 2 <= L <= 7
+    neg = rc.decode_direct_short(S != 0 ? 1u : 0u) != 0;
+    const unsigned nlow = S >= 2 ? (S >> 1) - 1 : 0u;
+    const std::uint64_t low = rc.decode_direct_short(nlow);
+    a = S >= 2 ? (std::uint64_t{2} << nlow) | (std::uint64_t{S & 1u} << nlow) | low : S;
+  }
+  q = with_sign(a, neg);
+  return true;
+}
+
+// spec §3.5 (version 11): a time-domain body: Q[0] as the DC of §4 step 2, then r[t] for t = 1 .. n-1 as tree
+// values of band group 7 whose context sums are over the previous |r|; s.coefficients gets Q[t] = 2 Q[t-1] - Q[t-2]
+// + r[t] (Q[-1] = Q[0]), |Q| < 2^62. Its end as §4 step 7.
+template <class Decoder>
+MOCARC_CLONES Status read_time_body(Decoder rc, std::size_t n, SegmentSymbols& s, ModelsV8& m) {
+  std::uint64_t v = 0;
+  std::int64_t q0 = 0;
+  if (rc.decode_bit(m.dc_zero[0])) {
+    const bool neg = rc.decode_direct(1) != 0;
+    if (!get_gamma(rc, m.dc, v) || v >= kMaxMagnitude) return verification_error("mocarc-dct segment: first value out of range");
+    q0 = with_sign(v, neg);
+  }
+  s.coefficients.resize(n);
+  if (n > 0) s.coefficients[0] = q0;
+  std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
+  std::int64_t back1 = q0, back2 = q0;  // Q[t-1], Q[t-2]
+  for (std::size_t t = 1; t < n; ++t) {
+    const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
+    std::uint64_t a = 0;
+    std::int64_t r = 0;
+    if (!get_tree_value(rc, m, tree_context(kTreeBandGroups - 1, sum), sum, a, r))
+      return verification_error("mocarc-dct segment: value out of range");
+    if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (values)");
+    std::int64_t Q = 0;  // |2 back1| < 2^63; the sums may not fit, which is damaged too
+    if (__builtin_sub_overflow(2 * back1, back2, &Q) || __builtin_add_overflow(Q, r, &Q) ||
+        magnitude(Q) >= kMaxMagnitude)
+      return verification_error("mocarc-dct segment: value out of range");
+    back2 = back1;
+    back1 = Q;
+    s.coefficients[t] = back1;
+    prev4 = prev3;
+    prev3 = prev2;
+    prev2 = prev1;
+    prev1 = std::min<std::uint64_t>(a, 1u << 20);
+  }
+  if (!rc.finished_cleanly()) return verification_error("mocarc-dct segment is damaged (range coder did not end cleanly)");
+  return {};
+}
+
 // spec §4-§6: the symbols of a segment's body. The decoder is a local whose address is never taken (everything
 // it calls is inlined), so that its range and code stay in registers: held in memory, every decision waited for
 // a store and a reload on its dependency chain.
@@ -364,25 +468,12 @@ MOCARC_CLONES Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& 
     // spec §6.2 (version 8): the tree symbol S, an escape's length, the sign, the bits below the leading two.
     for (std::size_t k = 1; k < K; ++k) {
       const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
-      const unsigned S = rc.template decode_tree<kTreeLevels>(m.tree[tree_context(bands.at(k), sum)]);
       std::uint64_t a = 0;
-      bool neg = false;
-      if (S >= 2 * kTreeEscapeLength - 2) [[unlikely]] {
-        // L = 7 + v; |q| < 2^62 needs L <= 62
-        if (!get_gamma(rc, m.esc[rest_row(sum)], v) || v > 62 - (kTreeEscapeLength - 1))
-          return verification_error("mocarc-dct segment: coefficient out of range");
-        const unsigned L = kTreeEscapeLength - 1 + static_cast<unsigned>(v);
-        neg = rc.decode_direct(1) != 0;
-        a = (std::uint64_t{2} << (L - 2)) | (std::uint64_t{S & 1u} << (L - 2)) | rc.decode_direct(L - 2);
-      } else {
-        // S = 0, 1: |q| = S; S = 2 + 2 (L - 2) + msb for 2 <= L <= 7
-        neg = rc.decode_direct_short(S != 0 ? 1u : 0u) != 0;
-        const unsigned nlow = S >= 2 ? (S >> 1) - 1 : 0u;
-        const std::uint64_t low = rc.decode_direct_short(nlow);
-        a = S >= 2 ? (std::uint64_t{2} << nlow) | (std::uint64_t{S & 1u} << nlow) | low : S;
-      }
+      std::int64_t q = 0;
+      if (!get_tree_value(rc, m, tree_context(bands.at(k), sum), sum, a, q))
+        return verification_error("mocarc-dct segment: coefficient out of range");
       if (rc.overrun()) return verification_error("mocarc-dct segment is truncated (coefficients)");
-      s.coefficients[k] = with_sign(a, neg);
+      s.coefficients[k] = q;
       prev4 = prev3;
       prev3 = prev2;
       prev2 = prev1;
@@ -464,7 +555,29 @@ Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, st
     s.reference = s.reference2 = kNoReference;
     return {};
   }
-  const std::uint8_t reserved = version >= 10 ? kHeaderReservedV10
+  s.time_domain = false;
+  if (version >= 11 && (h & kHeaderTimeDomain) != 0) {
+    // spec §3.5: bit 7 and its bound_shift byte, then the body.
+    if ((h & ~(kHeaderTimeDomain | kHeaderExplicitStep)) != 0)
+      return verification_error("mocarc-dct segment: a time-domain header byte has other bits set");
+    pos = 1;
+    s.bound_shift = 0;
+    s.step_code = default_step_code(version);
+    if ((h & kHeaderExplicitStep) != 0) {
+      if (bytes.size() < 2) return verification_error("mocarc-dct segment is shorter than its header");
+      s.bound_shift = bytes[1];
+      pos = 2;
+    }
+    s.time_domain = true;
+    s.half_steps = s.dependent = false;
+    s.reference = s.reference2 = kNoReference;
+    s.weight = kWeightOne;
+    s.weight2 = 0;
+    if (pos >= bytes.size()) return verification_error("mocarc-dct segment has no body");
+    return {};
+  }
+  const std::uint8_t reserved = version >= 11 ? 0
+                                : version >= 10 ? kHeaderReservedV10
                                 : version >= 9 ? kHeaderReserved
                                 : version >= 7 ? kHeaderReservedV7
                                                : kHeaderReservedV6;
@@ -534,6 +647,11 @@ Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, Segme
   MOCARC_TRY(read_header_v6(bytes, s, version, pos));
   if (s.copy_of != kNoReference) return {};  // spec §3.4: no body; resolve_segment takes the copied segment's
   const std::span<const std::uint8_t> body = bytes.subspan(pos);
+  if (s.time_domain) {
+    ModelsV8 m;
+    m.reset();
+    return read_time_body(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
+  }
   if (version >= 8) return read_body_v6<ContextsV8, ModelsV8>(body, n, s, version, init, final_models);
   return read_body_v6<ContextsV4, Models>(body, n, s, version, init, final_models);
 }
@@ -552,6 +670,7 @@ Status read_all_gap(std::span<const std::uint8_t> bytes, bool& all_gap) {
 
 Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap, std::int64_t version) {
   s.reference = s.reference2 = s.copy_of = kNoReference;
+  s.time_domain = false;
   MOCARC_TRY(read_all_gap(bytes, all_gap));
   if (all_gap || version < 7) return {};  // no correction models from the references: read_segment alone decodes them
   std::size_t pos = 0;
@@ -567,6 +686,7 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   s.half_steps = false;  // versions before 9 (read_header_v6 sets both for version 9)
   s.dependent = false;
   s.copy_of = kNoReference;
+  s.time_domain = false;
   MOCARC_TRY(read_all_gap(bytes, all_gap));
   if (all_gap) return {};
   if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models);
@@ -772,6 +892,7 @@ MOCARC_CLONES Status resolve_segment(std::span<ResolvedSegment> segs, const std:
       if (!st) return error(r, st.error().message);
       if (source.copy_of != kNoReference) return error(c, "copied channel " + std::to_string(r) + " is a copy");
       if (source_gap) return error(c, "copied channel " + std::to_string(r) + " is all-gap");
+      if (source.time_domain) return error(c, "copied channel " + std::to_string(r) + " is time-domain");
       MOCARC_TRY(resolve_segment(segs, bytes, r, n, version, links, error));
       p.symbols = segs[r].symbols;
       p.symbols.copy_of = r;
@@ -793,6 +914,13 @@ MOCARC_CLONES Status resolve_segment(std::span<ResolvedSegment> segs, const std:
   }
   if (p.all_gap) {
     if (links > 0) return error(c, "an all-gap segment is a reference");
+    p.q.clear();
+    p.chain = 0;
+    p.done = true;
+    return {};
+  }
+  if (p.symbols.time_domain) {  // spec §3.5: no coefficients, so no reference's
+    if (links > 0) return error(c, "a time-domain segment is a reference");
     p.q.clear();
     p.chain = 0;
     p.done = true;
@@ -842,6 +970,11 @@ MOCARC_CLONES void reconstruct(const SegmentSymbols& s, std::span<const std::int
                  std::span<double> out) {
   // spec §7: x = IDCT(q * step) + (2 * bound) * c, every product and sum in IEEE double.
   const double bound = segment_bound(base_bound, s.bound_shift);
+  if (s.time_domain) {  // spec §3.5: x[t] = (2 bound) Q[t]
+    const double unit = 2.0 * bound;
+    for (std::size_t t = 0; t < n && t < s.coefficients.size(); ++t) out[t] = unit * static_cast<double>(s.coefficients[t]);
+    return;
+  }
   const double step = segment_step(bound, s.step_code) * (s.half_steps ? 0.5 : 1.0);  // spec §7.2
   const std::size_t N = transform_length(n);
   const std::size_t K = std::min(q.size(), N);
