@@ -247,10 +247,10 @@ struct Totals {
 void usage() {
   std::printf(
       "usage: mocarc_bench [--data DIR] [--bounds 0.1,0.5,1.0] [--repeat N] [--only SUBSTRING] [--methods a,b]\n"
-      "                    [--threads N]\n"
+      "                    [--threads N] [--all]\n"
       "Prints Markdown tables of codec bytes, error and speed on the dance recordings in DIR\n"
-      "(default: ../shared/data beside the source tree). --threads N runs mocarc's schemes on N threads\n"
-      "(default 1: the figures are per core).\n");
+      "(default: ../shared/data beside the source tree); --all: on every recording in DIR (.c3d, .trc, .csv).\n"
+      "--threads N runs mocarc's schemes on N threads (default 1: the figures are per core).\n");
 }
 
 }  // namespace
@@ -278,6 +278,7 @@ int main(int argc, char** argv) {
   std::vector<double> bounds = {0.1, 0.5, 1.0};
   int repeat = 3;
   std::string only, only_methods;
+  bool all_files = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--data" && i + 1 < argc) data = argv[++i];
@@ -285,6 +286,7 @@ int main(int argc, char** argv) {
     else if (a == "--only" && i + 1 < argc) only = argv[++i];
     else if (a == "--threads" && i + 1 < argc) g_threads = static_cast<unsigned>(std::max(1, std::atoi(argv[++i])));
     else if (a == "--methods" && i + 1 < argc) only_methods = "," + std::string(argv[++i]) + ",";
+    else if (a == "--all") all_files = true;
     else if (a == "--bounds" && i + 1 < argc) {
       bounds.clear();
       std::string s = argv[++i];
@@ -322,7 +324,20 @@ int main(int argc, char** argv) {
               "bits/coord = codec bytes * 8 / valid coordinates; ratio = 4 bytes per valid coordinate / codec bytes;\n"
               "MB/s = 4 bytes per valid coordinate / seconds, one thread, best of %d; max err in mm, measured.\n\n",
               repeat);
-  for (const char* rel : kDanceFiles) {
+  // --all: every recording of DIR (.c3d, .trc, .csv, in name order) instead of the dance files.
+  std::vector<std::string> files(std::begin(kDanceFiles), std::end(kDanceFiles));
+  if (all_files) {
+    files.clear();
+    std::error_code ec;
+    for (const auto& e : std::filesystem::recursive_directory_iterator(data, ec)) {
+      const std::string ext = e.path().extension().string();
+      if (e.is_regular_file() && (ext == ".c3d" || ext == ".trc" || ext == ".csv"))
+        files.push_back(std::filesystem::relative(e.path(), data).generic_string());
+    }
+    std::sort(files.begin(), files.end());
+  }
+  for (const std::string& file : files) {
+    const char* rel = file.c_str();
     if (!only.empty() && std::string(rel).find(only) == std::string::npos) continue;
     const std::string path = (std::filesystem::path(data) / rel).string();
     auto rec = read_recording(path);
