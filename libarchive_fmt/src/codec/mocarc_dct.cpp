@@ -307,6 +307,13 @@ constexpr double kTrellisLambda = 0.10;
 // 374724, 1161144 / 549256 / 374601, 1161111 / 544617 / 373790; 2 cost 5 % of the encode and 3 % of the decode at
 // 0.5 mm, 3 nothing there (bench/README.md, twenty-first session).
 constexpr double kTimeDomainTryBits = 3.0;
+// draft_segment: a draft above this many bits per valid sample, whose time-domain coding is estimated smaller, is no
+// reference's candidate. All 30 recordings of ../shared/data at 0.1 / 0.5 / 1.0 mm (mocarc_bench --all), without
+// the rule 3.391 / 1.657 / 1.146 bits/coord, with 8 3.305 / 1.644 / 1.139, with 5 3.227 / 1.638 / 1.138 but some
+// recordings worse than without (opensim/subject02_running.trc 1.606 -> 1.722 at 0.5 mm), none with 8 at 0.5 and
+// 1.0 mm (bench/README.md, twenty-first session).
+constexpr double kUnreferencedBits = 8.0;
+
 constexpr std::size_t kTrellisMargin = 16;  // coefficients searched beyond the estimate's cutoff (encode_segment_plan)
 constexpr double kMaxLevel = 0x1p59;  // the search's values stay below 2^59 + 2 (half steps below 2^61)
 const std::vector<std::array<double, 16>>& tree_symbol_bits() {
@@ -718,6 +725,55 @@ MOCARC_CLONES void suffix_energies(const double* v, std::size_t n, double end, d
   for (; k-- > 0;) tail[k] = t = t + v[k] * v[k];
 }
 
+// spec §3.5: the values Q[t] of a time-domain segment of x with bound b: the nearest multiple of 2 b to each valid
+// sample, checked with the decoder's own product (2 b) Q; a gap holds the value before it (the first valid one
+// before the first). False if a sample cannot be held within b or |Q| or a difference would pass 2^58.
+bool time_values(std::span<const double> x, std::span<const std::uint8_t> valid, double b, std::vector<std::int64_t>& Q) {
+  const std::size_t n = x.size();
+  Q.assign(n, 0);
+  const double unit = 2.0 * b;
+  constexpr double kLimit = 0x1p58;
+  std::size_t first = n;
+  for (std::size_t t = 0; t < n; ++t) {
+    if (!valid[t]) {
+      if (t > 0) Q[t] = Q[t - 1];
+      continue;
+    }
+    const double v = std::nearbyint(x[t] / unit);
+    if (!(std::fabs(v) < kLimit)) return false;
+    auto q = static_cast<std::int64_t>(v);
+    if (std::fabs(x[t] - unit * static_cast<double>(q)) > b) {
+      const std::int64_t other = x[t] > unit * static_cast<double>(q) ? q + 1 : q - 1;
+      if (std::fabs(x[t] - unit * static_cast<double>(other)) > b) return false;
+      q = other;
+    }
+    Q[t] = q;
+    if (first == n) first = t;
+  }
+  if (first == n) return false;
+  for (std::size_t t = 0; t < first; ++t) Q[t] = Q[first];
+  return true;
+}
+
+// An estimate of a time-domain segment of Q's bits (spec §3.5): the entropy of its tree symbols' histogram (what a
+// coder without contexts reaches once adapted) plus its direct bits (signs, bits below the leading two, escapes).
+double time_bits_estimate(std::span<const std::int64_t> Q) {
+  std::array<double, 16> count{};
+  double direct = 0.0;
+  for (std::size_t t = 1; t < Q.size(); ++t) {
+    const std::uint64_t a = magnitude(Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]));
+    unsigned L = 0;
+    count[tree_symbol(a, L)] += 1.0;
+    direct += (a != 0 ? 1.0 : 0.0) + (L >= 2 ? static_cast<double>(L - 2) : 0.0) +
+              (L >= 8 ? 2.0 * static_cast<double>(std::bit_width(L - 7u)) : 0.0);
+  }
+  const double total = static_cast<double>(Q.empty() ? 0 : Q.size() - 1);
+  double bits = direct;
+  for (const double c : count)
+    if (c > 0) bits += c * std::log2(total / c);
+  return bits;
+}
+
 struct ChannelPlan {
   unsigned bound_shift = 0;
   unsigned step_code = kStepCodeDefault;
@@ -736,6 +792,11 @@ struct SegmentDraft {
   std::size_t reference = kNoReference;  // chosen reference channel (spec §3.1), or none
   unsigned weight = kWeightOne;
   std::vector<std::size_t> likely;       // channels of the axis by the ranking's pre-selection, best first
+  std::size_t valid_count = 0;           // valid samples in the block
+  // Too costly to be a reference (spec §3.5), since the time domain is likely to code it in fewer bits: left free
+  // to be coded there (draft_segment).
+  bool time_likely = false;
+  bool unreferenced() const { return time_likely; }
 };
 
 // Drafts the direct coding of x (gaps filled, n values) over one block; x is extended to N values on the way.
@@ -746,7 +807,8 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   const std::size_t n = x.size(), N = transform_length(n);
   d.reference = kNoReference;
   d.weight = kWeightOne;
-  d.all_gap = std::none_of(valid.begin(), valid.end(), [](std::uint8_t v) { return v != 0; });
+  d.valid_count = static_cast<std::size_t>(std::count(valid.begin(), valid.end(), std::uint8_t{1}));
+  d.all_gap = d.valid_count == 0;
   if (d.all_gap) return;
   d.bound = bound;
   d.step = step;
@@ -764,6 +826,14 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   d.tail[N] = 0.0;
   suffix_energies(d.coef.data(), N, 0.0, d.tail.data());
   d.direct = choose_cutoff(Spectrum{{}, d.coef, {}, d.q, {}, d.tail}, N, step, bound, n, N);
+  // A draft above kUnreferencedBits per valid sample whose time-domain coding is estimated smaller is no
+  // reference's candidate, so that its segment may be coded in the time domain (spec §3.5: a segment another names
+  // may not be): the unlabelled trajectories of btkdata/Gait.trc, 24337 -> 19272 codec bytes at 0.5 mm.
+  d.time_likely = false;
+  if (d.direct.bits > kUnreferencedBits * static_cast<double>(d.valid_count)) {
+    thread_local std::vector<std::int64_t> Q;
+    d.time_likely = time_values(std::span<const double>(x.data(), n), valid, bound, Q) && time_bits_estimate(Q) < d.direct.bits;
+  }
   std::size_t K = 0;
   for (std::size_t k = 0; k < d.direct.k; ++k)
     if (d.q[k] != 0) K = k + 1;
@@ -872,7 +942,7 @@ MOCARC_CLONES void choose_references(std::span<SegmentDraft> drafts, std::span<c
     pre.clear();
     for (std::size_t r = j % 3; r < C; r += 3) {
       const SegmentDraft& dr = drafts[r];
-      if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step) continue;
+      if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step || dr.unreferenced()) continue;
       const std::size_t P = std::min(kPreselectLength, dr.qd.size());
       std::int64_t b = -static_cast<std::int64_t>(bits_j[P]);
       for (std::size_t k = 0; k < P; ++k) b += static_cast<std::int64_t>(coefficient_bits_fixed(magnitude(dj.q[k] - dr.qd[k]), fixed));
@@ -1475,36 +1545,6 @@ MOCARC_CLONES std::size_t encode_segment_finish(const SegmentDraft& d, std::span
   return static_cast<std::size_t>(std::count_if(q.begin(), q.end(), [](std::int64_t v) { return v != 0; }));
 }
 
-// spec §3.5: the values Q[t] of a time-domain segment of x with bound b: the nearest multiple of 2 b to each valid
-// sample, checked with the decoder's own product (2 b) Q; a gap holds the value before it (the first valid one
-// before the first). False if a sample cannot be held within b or |Q| or a difference would pass 2^58.
-bool time_values(std::span<const double> x, std::span<const std::uint8_t> valid, double b, std::vector<std::int64_t>& Q) {
-  const std::size_t n = x.size();
-  Q.assign(n, 0);
-  const double unit = 2.0 * b;
-  constexpr double kLimit = 0x1p58;
-  std::size_t first = n;
-  for (std::size_t t = 0; t < n; ++t) {
-    if (!valid[t]) {
-      if (t > 0) Q[t] = Q[t - 1];
-      continue;
-    }
-    const double v = std::nearbyint(x[t] / unit);
-    if (!(std::fabs(v) < kLimit)) return false;
-    auto q = static_cast<std::int64_t>(v);
-    if (std::fabs(x[t] - unit * static_cast<double>(q)) > b) {
-      const std::int64_t other = x[t] > unit * static_cast<double>(q) ? q + 1 : q - 1;
-      if (std::fabs(x[t] - unit * static_cast<double>(other)) > b) return false;
-      q = other;
-    }
-    Q[t] = q;
-    if (first == n) first = t;
-  }
-  if (first == n) return false;
-  for (std::size_t t = 0; t < first; ++t) Q[t] = Q[first];
-  return true;
-}
-
 // spec §3.4: the earliest channel of `earlier` (not copies themselves) that channel c of the block [f0, f0 + n) may
 // copy: valid wherever c is, with c's values there exactly, and the same plan (so its bound is c's too). None if
 // c has no valid sample in the block.
@@ -1621,7 +1661,7 @@ class MocarcDct final : public Scheme {
             thread_local std::vector<std::pair<std::size_t, std::span<const std::int64_t>>> cands;
             cands.clear();
             for (std::size_t r : chans)
-              if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !final_q[r].empty() &&
+              if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !drafts[r].unreferenced() && !final_q[r].empty() &&
                   drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
                 cands.emplace_back(r, final_q[r]);
             second = choose_second_reference(d, ref[i], d.weight, cands, d.likely);
