@@ -1717,7 +1717,10 @@ class MocarcDct final : public Scheme {
       write_time_segment(plans[c].bound_shift, Q, alt);
       if (alt.size() >= seg.size()) continue;
       seg.assign(alt.begin(), alt.end());
-      kept[c * L.n_blocks + b] = 0;
+      // The study's "coefficients kept": here the non-zero values the segment stores, Q[0] and the residuals.
+      std::size_t stored = Q[0] != 0 ? 1 : 0;
+      for (std::size_t t = 1; t < n; ++t) stored += Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]) != 0 ? 1 : 0;
+      kept[c * L.n_blocks + b] = stored;
       thread_local std::vector<double> rec;
       rec.resize(n);
       for (std::size_t t = 0; t < n; ++t) rec[t] = 2.0 * bound * static_cast<double>(Q[t]);  // spec §3.5, as decoded
