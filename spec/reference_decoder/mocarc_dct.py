@@ -930,8 +930,9 @@ def _is_all_gap(data):
 
 
 def parse_header(data, version=VERSION):
-    """spec §3 (versions 6 to 10): the header's fields and where the body starts, or None for an all-gap block.
-    Version 10: a copy segment (§3.4) is {"copy_of": its source channel}."""
+    """spec §3 (versions 6 to 11): the header's fields and where the body starts, or None for an all-gap block.
+    Version 10: a copy segment (§3.4) is {"copy_of": its source channel}; version 11: a time-domain segment (§3.5)
+    has "time_domain" True and no step code."""
     data = bytes(data)
     if _is_all_gap(data):
         return None
@@ -1029,18 +1030,22 @@ def _tree_coefficient(rc, probs, off, context, csum):
     return -a if neg else a
 
 
+def _dc(rc, probs, off):
+    """spec §4 step 2: the DC (and a time-domain segment's Q[0], §3.5): a bit with dc_zero, the sign, |q0| by gamma."""
+    if not rc.bit(probs, off["dc_zero"]):
+        return 0
+    neg = rc.direct(1)
+    a = _gamma(rc, probs, off["dc"])
+    if a >= MAX_MAGNITUDE:
+        raise ValueError("DC out of range")
+    return -a if neg else a
+
+
 def _time_values(rc, n):
     """spec §3.5 (version 11): Q[0] as §4 step 2's DC, then r[t] as tree values of band group 7, the context sums over
     the previous |r|; Q[t] = 2 Q[t-1] - Q[t-2] + r[t] with Q[-1] = Q[0]."""
     probs, off = list(INIT_PROBS_V8), OFFSET_V8
-    q0 = 0
-    if rc.bit(probs, off["dc_zero"]):
-        neg = rc.direct(1)
-        a = _gamma(rc, probs, off["dc"])
-        if a >= MAX_MAGNITUDE:
-            raise ValueError("first value out of range")
-        q0 = -a if neg else a
-    Q = [q0]
+    Q = [_dc(rc, probs, off)]
     prev1 = prev2 = prev3 = prev4 = 0
     for t in range(1, n):
         csum = prev1 + (prev2 + prev3 + prev4 + 1) // 2
@@ -1112,12 +1117,7 @@ def parse_segment(data, n, version=VERSION, init_corrections=None):
         raise ValueError("coefficient count out of range")
     q = [0] * K
     if K >= 1:
-        if rc.bit(probs, off["dc_zero"]):
-            neg = rc.direct(1)
-            a = _gamma(rc, probs, off["dc"])
-            if a >= MAX_MAGNITUDE:
-                raise ValueError("DC out of range")
-            q[0] = -a if neg else a
+        q[0] = _dc(rc, probs, off)
     prev1 = prev2 = prev3 = prev4 = 0
     for k in range(1, K):
         csum = prev1 + (prev2 + prev3 + prev4 + 1) // 2                   # spec §6.1

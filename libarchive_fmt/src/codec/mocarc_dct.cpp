@@ -761,7 +761,7 @@ double time_bits_estimate(std::span<const std::int64_t> Q) {
   std::array<double, 16> count{};
   double direct = 0.0;
   for (std::size_t t = 1; t < Q.size(); ++t) {
-    const std::uint64_t a = magnitude(Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]));
+    const std::uint64_t a = magnitude(time_residual(Q, t));
     unsigned L = 0;
     count[tree_symbol(a, L)] += 1.0;
     direct += (a != 0 ? 1.0 : 0.0) + (L >= 2 ? static_cast<double>(L - 2) : 0.0) +
@@ -796,7 +796,6 @@ struct SegmentDraft {
   // Too costly to be a reference (spec §3.5), since the time domain is likely to code it in fewer bits: left free
   // to be coded there (draft_segment).
   bool time_likely = false;
-  bool unreferenced() const { return time_likely; }
 };
 
 // Drafts the direct coding of x (gaps filled, n values) over one block; x is extended to N values on the way.
@@ -942,7 +941,7 @@ MOCARC_CLONES void choose_references(std::span<SegmentDraft> drafts, std::span<c
     pre.clear();
     for (std::size_t r = j % 3; r < C; r += 3) {
       const SegmentDraft& dr = drafts[r];
-      if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step || dr.unreferenced()) continue;
+      if (r == j || dr.all_gap || dr.qd.empty() || dr.step != dj.step || dr.time_likely) continue;
       const std::size_t P = std::min(kPreselectLength, dr.qd.size());
       std::int64_t b = -static_cast<std::int64_t>(bits_j[P]);
       for (std::size_t k = 0; k < P; ++k) b += static_cast<std::int64_t>(coefficient_bits_fixed(magnitude(dj.q[k] - dr.qd[k]), fixed));
@@ -1661,7 +1660,7 @@ class MocarcDct final : public Scheme {
             thread_local std::vector<std::pair<std::size_t, std::span<const std::int64_t>>> cands;
             cands.clear();
             for (std::size_t r : chans)
-              if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !drafts[r].unreferenced() && !final_q[r].empty() &&
+              if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !drafts[r].time_likely && !final_q[r].empty() &&
                   drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
                 cands.emplace_back(r, final_q[r]);
             second = choose_second_reference(d, ref[i], d.weight, cands, d.likely);
@@ -1707,8 +1706,7 @@ class MocarcDct final : public Scheme {
       if (named[c] || drafts[c].all_gap) continue;
       const std::span<const double> x(cs.x.data() + c * cs.n_frames + f0, n);
       const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
-      const auto n_valid = static_cast<double>(std::count(valid.begin(), valid.end(), std::uint8_t{1}));
-      if (8.0 * static_cast<double>(seg.size()) <= kTimeDomainTryBits * n_valid) continue;
+      if (8.0 * static_cast<double>(seg.size()) <= kTimeDomainTryBits * static_cast<double>(drafts[c].valid_count)) continue;
       const double bound = segment_bound(base_bound, plans[c].bound_shift);
       thread_local std::vector<std::int64_t> Q;
       thread_local std::vector<std::uint8_t> alt;
@@ -1719,11 +1717,16 @@ class MocarcDct final : public Scheme {
       seg.assign(alt.begin(), alt.end());
       // The study's "coefficients kept": here the non-zero values the segment stores, Q[0] and the residuals.
       std::size_t stored = Q[0] != 0 ? 1 : 0;
-      for (std::size_t t = 1; t < n; ++t) stored += Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]) != 0 ? 1 : 0;
+      for (std::size_t t = 1; t < n; ++t) stored += time_residual(Q, t) != 0 ? 1 : 0;
       kept[c * L.n_blocks + b] = stored;
+      // What the decoder makes of it: its own reconstruct().
+      thread_local SegmentSymbols ts;
       thread_local std::vector<double> rec;
+      ts.time_domain = true;
+      ts.bound_shift = plans[c].bound_shift;
+      ts.coefficients.assign(Q.begin(), Q.end());
       rec.resize(n);
-      for (std::size_t t = 0; t < n; ++t) rec[t] = 2.0 * bound * static_cast<double>(Q[t]);  // spec §3.5, as decoded
+      reconstruct(ts, {}, base_bound, n, rec);
       if (!set.decoded.empty()) std::copy(rec.begin(), rec.end(), set.decoded.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0));
       if (!stats.empty()) stats[c * L.n_blocks + b] = segment_stats(x, rec, valid, n, 3 * static_cast<std::uint64_t>(f0) + axis);
     }

@@ -250,6 +250,11 @@ void write_segment(const SegmentSymbols& s, std::size_t n, std::vector<std::uint
                    const CorrectionModels* init = nullptr, CorrectionModels* final_models = nullptr);
 // spec §3.4 (version 10): a copy segment, the block's samples of channel `source`.
 void write_copy_segment(std::size_t source, std::vector<std::uint8_t>& out);
+// spec §3.5: the residual r[t] = Q[t] - (2 Q[t-1] - Q[t-2]) (Q[-1] = Q[0]) of a time-domain segment's values,
+// t >= 1 (the encoder keeps |Q| < 2^58).
+inline std::int64_t time_residual(std::span<const std::int64_t> Q, std::size_t t) {
+  return Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]);
+}
 // spec §3.5 (version 11): a time-domain segment of the values Q[0 .. n-1] (steps of 2 bound_seg), bound_shift s.
 void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, std::vector<std::uint8_t>& out);
 // The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of ModelsV8's

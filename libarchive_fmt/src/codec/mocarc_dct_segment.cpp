@@ -169,6 +169,17 @@ std::uint64_t magnitude(std::int64_t v) {
 
 namespace {
 
+// spec §4 step 2: the DC q0 (and a time-domain segment's Q[0], §3.5): a bit with model dc_zero (1 = non-zero),
+// then the sign (direct) and |q0| by adaptive gamma with models dc.
+template <class Coder>
+[[gnu::always_inline]] inline void put_dc(Coder& rc, ModelsV8& m, std::int64_t q0) {
+  rc.encode_bit(m.dc_zero[0], q0 != 0);
+  if (q0 != 0) {
+    rc.encode_direct(q0 < 0, 1);
+    put_gamma(rc, m.dc, magnitude(q0));
+  }
+}
+
 // spec §6.2 (version 8): value q as a tree symbol of context ctx: S's kTreeLevels bits from the root, then the
 // escape (its row by the context sum), the sign, the bits below L - 2.
 template <class Coder>
@@ -193,12 +204,7 @@ template <class Coder>
   const std::size_t K = s.coefficients.size();
   put_gamma(rc, m.count, K + 1);  // spec §6: K in [0, n]
   if (K >= 1) {
-    const std::int64_t q0 = s.coefficients[0];
-    rc.encode_bit(m.dc_zero[0], q0 != 0);
-    if (q0 != 0) {
-      rc.encode_direct(q0 < 0, 1);
-      put_gamma(rc, m.dc, magnitude(q0));
-    }
+    put_dc(rc, m, s.coefficients[0]);
   }
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;  // |q_{k-1}| ... |q_{k-4}|, DC excluded (spec §6.1)
   TreeBandWalk bands(N);
@@ -303,15 +309,10 @@ void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, s
   ModelsV8 m;
   m.reset();
   RangeEncoder rc;
-  const std::int64_t q0 = Q.empty() ? 0 : Q[0];
-  rc.encode_bit(m.dc_zero[0], q0 != 0);
-  if (q0 != 0) {
-    rc.encode_direct(q0 < 0, 1);
-    put_gamma(rc, m.dc, magnitude(q0));
-  }
+  put_dc(rc, m, Q.empty() ? 0 : Q[0]);
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
   for (std::size_t t = 1; t < Q.size(); ++t) {
-    const std::int64_t r = Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]);  // the encoder keeps |Q| < 2^60
+    const std::int64_t r = time_residual(Q, t);
     const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
     put_tree_value(rc, m, tree_context(kTreeBandGroups - 1, sum), sum, r);
     prev4 = prev3;
@@ -376,6 +377,19 @@ struct ContextsV8 {
   static constexpr bool kTree = true;
 };
 
+// spec §4 step 2: the DC (a time-domain segment's Q[0] too, §3.5) with models dc_zero and dc; false if out of range.
+// Every model table has its dc_zero and dc (versions 3 to 11).
+template <class Decoder>
+[[gnu::always_inline]] inline bool get_dc(Decoder& rc, std::uint16_t* dc_zero, std::uint16_t* dc, std::int64_t& q0) {
+  q0 = 0;
+  if (!rc.decode_bit(dc_zero[0])) return true;
+  const bool neg = rc.decode_direct(1) != 0;
+  std::uint64_t v = 0;
+  if (!get_gamma(rc, dc, v) || v >= kMaxMagnitude) return false;
+  q0 = with_sign(v, neg);
+  return true;
+}
+
 // spec §6.2 (version 8): one value coded as a tree symbol of context ctx (sum: its context sum, for the escape's
 // row), then an escape's length, the sign and the bits below the leading two: its magnitude a and value q. False if
 // the escape is out of range.
@@ -407,13 +421,8 @@ template <class Decoder>
 // + r[t] (Q[-1] = Q[0]), |Q| < 2^62. Its end as §4 step 7.
 template <class Decoder>
 MOCARC_CLONES Status read_time_body(Decoder rc, std::size_t n, SegmentSymbols& s, ModelsV8& m) {
-  std::uint64_t v = 0;
   std::int64_t q0 = 0;
-  if (rc.decode_bit(m.dc_zero[0])) {
-    const bool neg = rc.decode_direct(1) != 0;
-    if (!get_gamma(rc, m.dc, v) || v >= kMaxMagnitude) return verification_error("mocarc-dct segment: first value out of range");
-    q0 = with_sign(v, neg);
-  }
+  if (!get_dc(rc, m.dc_zero, m.dc, q0)) return verification_error("mocarc-dct segment: first value out of range");
   s.coefficients.resize(n);
   if (n > 0) s.coefficients[0] = q0;
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
@@ -452,16 +461,8 @@ MOCARC_CLONES Status read_body(Decoder rc, std::size_t n, SegmentSymbols& s, M& 
     return verification_error("mocarc-dct segment: coefficient count out of range");
   const std::size_t K = static_cast<std::size_t>(v - 1);
   s.coefficients.resize(K);
-  if (K >= 1) {
-    std::int64_t q0 = 0;
-    if (rc.decode_bit(m.dc_zero[0])) {
-      const bool neg = rc.decode_direct(1) != 0;
-      if (!get_gamma(rc, m.dc, v) || v >= kMaxMagnitude)
-        return verification_error("mocarc-dct segment: DC coefficient out of range");
-      q0 = with_sign(v, neg);
-    }
-    s.coefficients[0] = q0;
-  }
+  if (K >= 1 && !get_dc(rc, m.dc_zero, m.dc, s.coefficients[0]))
+    return verification_error("mocarc-dct segment: DC coefficient out of range");
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
   if constexpr (Ctx::kTree) {
     TreeBandWalk bands(N);
@@ -543,6 +544,7 @@ namespace {
 Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, std::int64_t version, std::size_t& pos) {
   const std::uint8_t h = bytes[0];
   s.copy_of = kNoReference;
+  s.time_domain = false;
   if (version >= 10 && (h & kCopySegment) != 0) {
     // spec §3.4: the header byte alone, then the source channel (LEB128), which ends the segment.
     if (h != kCopySegment) return verification_error("mocarc-dct segment: a copy's header byte has other bits set");
@@ -555,7 +557,6 @@ Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, st
     s.reference = s.reference2 = kNoReference;
     return {};
   }
-  s.time_domain = false;
   if (version >= 11 && (h & kHeaderTimeDomain) != 0) {
     // spec §3.5: bit 7 and its bound_shift byte, then the body.
     if ((h & ~(kHeaderTimeDomain | kHeaderExplicitStep)) != 0)
