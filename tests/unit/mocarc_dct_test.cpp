@@ -535,7 +535,7 @@ TEST(MocarcDct, EncoderBytesArePinned) {
   auto rec = read_recording((std::filesystem::path(MOCARC_SOURCE_DIR) / "samples" / "cmu_85_02_dance.c3d").string());
   ASSERT_TRUE(rec.ok()) << rec.error().message;
   const ChannelSet cs = channels_from_recording(*rec);
-  const std::pair<double, const char*> pins[] = {{0.1, "01025a82d15b3687c5e7cc02356db58f9d8c33f36a7376b663266d76e54e2515"},
+  const std::pair<double, const char*> pins[] = {{0.1, "141a9a67de6b4a30e316fdd269cb7ed7a3d45401a83174d9040ec17c79963e71"},
                                                 {0.5, "1cae95e92cf11d97f691621f97da81772310d3b73b6556e471268a9f010ae740"},
                                                 {1.0, "47d69e174ee9af20c10a9c17cd62474d5d24c02f45044e3dfddc974506c0e8d4"}};
   for (const auto& [bound, pin] : pins) {
@@ -764,6 +764,38 @@ TEST(MocarcDct, TimeDomainSegments) {
   predicted.insert(predicted.begin() + 1, 3);
   predicted[0] = static_cast<std::uint8_t>(predicted[0] | 1);
   EXPECT_NE(damage(0, predicted).find("time-domain"), std::string::npos) << damage(0, predicted);
+}
+
+// Time-first segments (encode_block): at 0.1 mm the shipped c3d.org dance's noise makes many segments cheaper in
+// the time domain, chosen by estimate without a DCT coding; some of those candidates the block's DCT ratio sends
+// back to the DCT, coded after the others, some without the reference they had (when it went to the time domain).
+// Every sample is within the bound by the decoder, the encoder's measure is the decoder's, and two threads write
+// the same bytes as one (the ratio is the block's own).
+TEST(MocarcDct, TimeFirstSegments) {
+  auto rec = read_recording((std::filesystem::path(MOCARC_SOURCE_DIR) / "samples" / "c3dorg_dance1.c3d").string());
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  const ChannelSet cs = channels_from_recording(*rec);
+  EncodeOptions o;
+  o.target.value = 0.1;
+  auto enc = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(enc.ok()) << enc.error().message;
+  std::size_t time = 0, dct = 0;
+  for (const auto& seg : enc->segments) {
+    if (seg.empty()) continue;
+    if (seg[0] & 0x40) ++time;
+    else if (seg[0] != 0x20) ++dct;
+  }
+  EXPECT_GT(time, 0u);
+  EXPECT_GT(dct, 0u);
+  auto dec = decode_all(dct_scheme(), *enc);
+  ASSERT_TRUE(dec.ok()) << dec.error().message;
+  const ChannelErrors e = measure_errors(cs, *dec);
+  for (std::size_t c = 0; c < cs.n_channels; ++c) EXPECT_LE(e.max_abs_error[c], 0.1) << "channel " << c;
+  EXPECT_EQ(enc->max_abs_error, e.max_abs_error);
+  o.threads = 2;
+  auto two = dct_scheme().encode(cs, o);
+  ASSERT_TRUE(two.ok()) << two.error().message;
+  EXPECT_EQ(two->segments, enc->segments);
 }
 
 TEST(MocarcDct, RejectsBadLayouts) {

@@ -313,6 +313,18 @@ constexpr double kTimeDomainTryBits = 3.0;
 // recordings worse than without (opensim/subject02_running.trc 1.606 -> 1.722 at 0.5 mm), none with 8 at 0.5 and
 // 1.0 mm (bench/README.md, twenty-first session).
 constexpr double kUnreferencedBits = 8.0;
+// encode_block, time-first segments (spec §3.5): a draft above kTimeFirstBits per valid sample gets a time-domain
+// estimate (time_bits_estimate: within 4 % of the segment it gives, median 0.96). One whose estimate is below
+// kTimeFirst of its DCT estimate (direct.bits less its reference's gain) skips the DCT's search and write, unless
+// a segment that stays in the DCT names it. It is then kept in the time domain if its estimate is below the DCT
+// estimate times what the block's DCT segments of the axis took of theirs (that ratio: median 0.62 at 0.1 mm on
+// the nine dance files, 0.56 at 0.5 mm; kDctSpentRatio when fewer than kDctRatioSegments were measured), else coded
+// in the DCT after the others. Nine dance files at 0.1 / 0.5 / 1.0 mm, codec bytes 1146840 / 549209 / 374599 ->
+// 1105670 / 548274 / 374332, encode at 0.1 mm 69 -> 92 MB/s (bench/README.md, twenty-second session).
+constexpr double kTimeFirstBits = 5.0;
+constexpr double kTimeFirst = 0.75;
+constexpr double kDctSpentRatio = 0.62;
+constexpr std::size_t kDctRatioSegments = 4;
 
 constexpr std::size_t kTrellisMargin = 16;  // coefficients searched beyond the estimate's cutoff (encode_segment_plan)
 constexpr double kMaxLevel = 0x1p59;  // the search's values stay below 2^59 + 2 (half steps below 2^61)
@@ -728,7 +740,7 @@ MOCARC_CLONES void suffix_energies(const double* v, std::size_t n, double end, d
 // spec §3.5: the values Q[t] of a time-domain segment of x with bound b: the nearest multiple of 2 b to each valid
 // sample, checked with the decoder's own product (2 b) Q; a gap holds the value before it (the first valid one
 // before the first). False if a sample cannot be held within b or |Q| or a difference would pass 2^58.
-bool time_values(std::span<const double> x, std::span<const std::uint8_t> valid, double b, std::vector<std::int64_t>& Q) {
+MOCARC_CLONES bool time_values(std::span<const double> x, std::span<const std::uint8_t> valid, double b, std::vector<std::int64_t>& Q) {
   const std::size_t n = x.size();
   Q.assign(n, 0);
   const double unit = 2.0 * b;
@@ -757,20 +769,41 @@ bool time_values(std::span<const double> x, std::span<const std::uint8_t> valid,
 
 // An estimate of a time-domain segment of Q's bits (spec §3.5): the entropy of its tree symbols' histogram (what a
 // coder without contexts reaches once adapted) plus its direct bits (signs, bits below the leading two, escapes).
-double time_bits_estimate(std::span<const std::int64_t> Q) {
-  std::array<double, 16> count{};
-  double direct = 0.0;
+// Four histograms, one per t % 4, so that consecutive samples of the same symbol do not wait on each other's
+// increment; integer sums, the same values as one histogram of doubles. The symbol and direct bits of a magnitude
+// below 64 come from a table (tree_symbol's branches on small magnitudes were mispredicted).
+unsigned time_direct_bits(std::uint64_t a, unsigned L) {
+  return (a != 0 ? 1u : 0u) + (L >= 2 ? L - 2 : 0u) + (L >= 8 ? 2u * static_cast<unsigned>(std::bit_width(L - 7u)) : 0u);
+}
+MOCARC_CLONES double time_bits_estimate(std::span<const std::int64_t> Q) {
+  static const auto small = [] {
+    std::array<std::pair<std::uint8_t, std::uint8_t>, 64> t{};
+    for (std::uint64_t a = 0; a < t.size(); ++a) {
+      unsigned L = 0;
+      const unsigned S = tree_symbol(a, L);
+      t[a] = {static_cast<std::uint8_t>(S), static_cast<std::uint8_t>(time_direct_bits(a, L))};
+    }
+    return t;
+  }();
+  std::array<std::array<std::uint32_t, 16>, 4> count{};
+  std::uint64_t direct = 0;
   for (std::size_t t = 1; t < Q.size(); ++t) {
     const std::uint64_t a = magnitude(time_residual(Q, t));
-    unsigned L = 0;
-    count[tree_symbol(a, L)] += 1.0;
-    direct += (a != 0 ? 1.0 : 0.0) + (L >= 2 ? static_cast<double>(L - 2) : 0.0) +
-              (L >= 8 ? 2.0 * static_cast<double>(std::bit_width(L - 7u)) : 0.0);
+    if (a < small.size()) [[likely]] {
+      ++count[t & 3][small[a].first];
+      direct += small[a].second;
+    } else {
+      unsigned L = 0;
+      ++count[t & 3][tree_symbol(a, L)];
+      direct += time_direct_bits(a, L);
+    }
   }
   const double total = static_cast<double>(Q.empty() ? 0 : Q.size() - 1);
-  double bits = direct;
-  for (const double c : count)
+  double bits = static_cast<double>(direct);
+  for (std::size_t S = 0; S < 16; ++S) {
+    const double c = static_cast<double>(count[0][S] + count[1][S] + count[2][S] + count[3][S]);
     if (c > 0) bits += c * std::log2(total / c);
+  }
   return bits;
 }
 
@@ -796,6 +829,13 @@ struct SegmentDraft {
   // Too costly to be a reference (spec §3.5), since the time domain is likely to code it in fewer bits: left free
   // to be coded there (draft_segment).
   bool time_likely = false;
+  // The estimated bits of its time-domain coding (infinity if not estimated) and its values then (time_values);
+  // the estimated gain of its chosen reference over direct.bits (choose_references).
+  double time_bits = std::numeric_limits<double>::infinity();
+  std::vector<std::int64_t> time_q;
+  double reference_gain = 0;
+  // Coded in the time domain without a DCT coding to compare (encode_block).
+  bool time_first = false;
 };
 
 // Drafts the direct coding of x (gaps filled, n values) over one block; x is extended to N values on the way.
@@ -808,6 +848,9 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   d.weight = kWeightOne;
   d.valid_count = static_cast<std::size_t>(std::count(valid.begin(), valid.end(), std::uint8_t{1}));
   d.all_gap = d.valid_count == 0;
+  d.time_likely = d.time_first = false;
+  d.time_bits = std::numeric_limits<double>::infinity();
+  d.reference_gain = 0;
   if (d.all_gap) return;
   d.bound = bound;
   d.step = step;
@@ -828,10 +871,11 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   // A draft above kUnreferencedBits per valid sample whose time-domain coding is estimated smaller is no
   // reference's candidate, so that its segment may be coded in the time domain (spec §3.5: a segment another names
   // may not be): the unlabelled trajectories of btkdata/Gait.trc, 24337 -> 19272 codec bytes at 0.5 mm.
-  d.time_likely = false;
-  if (d.direct.bits > kUnreferencedBits * static_cast<double>(d.valid_count)) {
-    thread_local std::vector<std::int64_t> Q;
-    d.time_likely = time_values(std::span<const double>(x.data(), n), valid, bound, Q) && time_bits_estimate(Q) < d.direct.bits;
+  // Its time-domain estimate, for a time-first segment (encode_block), above kTimeFirstBits per valid sample.
+  if (d.direct.bits > kTimeFirstBits * static_cast<double>(d.valid_count) &&
+      time_values(std::span<const double>(x.data(), n), valid, bound, d.time_q)) {
+    d.time_bits = time_bits_estimate(d.time_q);
+    d.time_likely = d.direct.bits > kUnreferencedBits * static_cast<double>(d.valid_count) && d.time_bits < d.direct.bits;
   }
   std::size_t K = 0;
   for (std::size_t k = 0; k < d.direct.k; ++k)
@@ -1039,6 +1083,7 @@ MOCARC_CLONES void choose_references(std::span<SegmentDraft> drafts, std::span<c
     parent[e.j] = e.r;
     drafts[e.j].reference = e.r;
     drafts[e.j].weight = e.w;
+    drafts[e.j].reference_gain = e.gain;
   }
 }
 
@@ -1581,6 +1626,43 @@ class MocarcDct final : public Scheme {
                 std::span<double> out) const override;
 
  private:
+  // spec §3.5: codes channel c's segment of block b in the time domain (its values, if given, are time_values'),
+  // and keeps it if only_if_smaller is false or it is smaller than the segment there; then its kept count, decoded
+  // samples and stats. False if not kept.
+  static bool code_time_domain(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
+                               std::span<const ChannelPlan> plans, std::size_t c, EncodedSet& set, std::vector<std::size_t>& kept,
+                               std::vector<SegmentStats>& stats, const std::vector<std::int64_t>* values,
+                               bool only_if_smaller) {
+    const std::size_t f0 = b * L.block_frames, n = std::min(cs.n_frames, f0 + L.block_frames) - f0;
+    const std::span<const double> x(cs.x.data() + c * cs.n_frames + f0, n);
+    const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
+    std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
+    const double bound = segment_bound(base_bound, plans[c].bound_shift);
+    thread_local std::vector<std::int64_t> own;
+    thread_local std::vector<std::uint8_t> alt;
+    if (!values && !time_values(x, valid, bound, own)) return false;
+    const std::vector<std::int64_t>& Q = values ? *values : own;
+    alt.clear();
+    write_time_segment(plans[c].bound_shift, Q, alt);
+    if (only_if_smaller && alt.size() >= seg.size()) return false;
+    seg.assign(alt.begin(), alt.end());
+    // The study's "coefficients kept": here the non-zero values the segment stores, Q[0] and the residuals.
+    std::size_t stored = Q[0] != 0 ? 1 : 0;
+    for (std::size_t t = 1; t < n; ++t) stored += time_residual(Q, t) != 0 ? 1 : 0;
+    kept[c * L.n_blocks + b] = stored;
+    // What the decoder makes of it: its own reconstruct().
+    thread_local SegmentSymbols ts;
+    thread_local std::vector<double> rec;
+    ts.time_domain = true;
+    ts.bound_shift = plans[c].bound_shift;
+    ts.coefficients.assign(Q.begin(), Q.end());
+    rec.resize(n);
+    reconstruct(ts, {}, base_bound, n, rec);
+    if (!set.decoded.empty()) std::copy(rec.begin(), rec.end(), set.decoded.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0));
+    if (!stats.empty()) stats[c * L.n_blocks + b] = segment_stats(x, rec, valid, n, 3 * static_cast<std::uint64_t>(f0) + axis);
+    return true;
+  }
+
   // Encodes block b of the channels of one axis (c % 3 == axis): drafts, references (spec §3.1: a reference
   // has the same axis, so the axes of a block are independent), segments.
   MOCARC_CLONES void encode_block(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
@@ -1621,6 +1703,22 @@ class MocarcDct final : public Scheme {
       draft_segment(x, valid, bound, segment_step(bound, plans[c].step_code), drafts[c]);
     });
     choose_references(drafts, chans, n, threads);
+    // The time-first segments (kTimeFirst): no copy's source, and none that a segment staying in the DCT names
+    // (its chain of references stays there: spec §3.5, a time-domain segment is named by none). They are left out
+    // of the DCT's coding below and are no second reference's candidates.
+    for (std::size_t c : chans) {
+      SegmentDraft& d = drafts[c];
+      d.time_first = !d.all_gap && d.time_bits < kTimeFirst * (d.direct.bits - d.reference_gain);
+    }
+    for (const auto& cr : copies) drafts[cr.second].time_first = false;
+    for (std::size_t c : chans)
+      if (!drafts[c].time_first)
+        for (std::size_t y = drafts[c].reference; y != kNoReference; y = drafts[y].reference) drafts[y].time_first = false;
+    std::vector<std::size_t> timed;
+    std::erase_if(chans, [&](std::size_t c) {
+      if (drafts[c].time_first) timed.push_back(c);
+      return drafts[c].time_first;
+    });
     // References first (spec §3.1): a predicted segment needs its reference's final coefficients.
     std::vector<std::size_t> order = chans, depth(cs.n_channels, 0);
     for (std::size_t c : chans)
@@ -1643,55 +1741,97 @@ class MocarcDct final : public Scheme {
     std::vector<std::vector<double>> source_rec(cs.n_channels);
     for (const auto& [c, r] : copies)
       if (set.decoded.empty() && !stats.empty()) source_rec[r].resize(n);
-    for (std::size_t lo = 0; lo < order.size();) {
-      std::size_t hi = lo;
-      while (hi < order.size() && depth[order[hi]] == depth[order[lo]]) ++hi;
-      // The segments of a depth two at a time, so that their searches run together (dependent_quantize).
-      parallel_for((hi - lo + 1) / 2, threads, [&](std::size_t pair) {
-        thread_local SegmentInFlight flight[2];
-        const std::size_t first = lo + 2 * pair, count = std::min<std::size_t>(2, hi - first);
-        std::array<std::span<const std::int64_t>, 2> ref, ref2;
-        for (std::size_t i = 0; i < count; ++i) {
-          const std::size_t c = order[first + i];
-          const SegmentDraft& d = drafts[c];
-          ref[i] = d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
-          SecondReference second;
-          if (d.reference != kNoReference) {
-            thread_local std::vector<std::pair<std::size_t, std::span<const std::int64_t>>> cands;
-            cands.clear();
-            for (std::size_t r : chans)
-              if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !drafts[r].time_likely && !final_q[r].empty() &&
-                  drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
-                cands.emplace_back(r, final_q[r]);
-            second = choose_second_reference(d, ref[i], d.weight, cands, d.likely);
+    // Codes the segments of `groups` (sorted by depth) in the DCT.
+    auto code_dct = [&](const std::vector<std::size_t>& groups) {
+      for (std::size_t lo = 0; lo < groups.size();) {
+        std::size_t hi = lo;
+        while (hi < groups.size() && depth[groups[hi]] == depth[groups[lo]]) ++hi;
+        // The segments of a depth two at a time, so that their searches run together (dependent_quantize).
+        parallel_for((hi - lo + 1) / 2, threads, [&](std::size_t pair) {
+          thread_local SegmentInFlight flight[2];
+          const std::size_t first = lo + 2 * pair, count = std::min<std::size_t>(2, hi - first);
+          std::array<std::span<const std::int64_t>, 2> ref, ref2;
+          for (std::size_t i = 0; i < count; ++i) {
+            const std::size_t c = groups[first + i];
+            const SegmentDraft& d = drafts[c];
+            ref[i] = d.reference == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[d.reference]);
+            SecondReference second;
+            if (d.reference != kNoReference) {
+              thread_local std::vector<std::pair<std::size_t, std::span<const std::int64_t>>> cands;
+              cands.clear();
+              for (std::size_t r : chans)
+                if (depth[r] < depth[c] && r != d.reference && !drafts[r].all_gap && !drafts[r].time_likely && !final_q[r].empty() &&
+                    drafts[r].step == d.step && true_depth[r] + 1 + height[c] <= kEncoderReferenceDepth)
+                  cands.emplace_back(r, final_q[r]);
+              second = choose_second_reference(d, ref[i], d.weight, cands, d.likely);
+            }
+            ref2[i] = second.r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[second.r]);
+            encode_segment_plan(d, ref[i], second, ref2[i], plans[c].bound_shift, plans[c].step_code, flight[i]);
           }
-          ref2[i] = second.r == kNoReference ? std::span<const std::int64_t>() : std::span<const std::int64_t>(final_q[second.r]);
-          encode_segment_plan(d, ref[i], second, ref2[i], plans[c].bound_shift, plans[c].step_code, flight[i]);
-        }
-        TrellisJob* const jobs[2] = {&flight[0].job, count == 2 ? &flight[1].job : nullptr};
-        dependent_quantize(jobs);
-        for (std::size_t i = 0; i < count; ++i) {
-          const std::size_t c = order[first + i];
-          const SegmentDraft& d = drafts[c];
-          std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
-          seg.clear();
-          std::array<std::size_t, 2> refs;
-          // A copy's source keeps its samples for the copy (its stats) when set.decoded does not.
-          std::span<double> decoded =
-              set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
-          if (decoded.empty() && !stats.empty() && !source_rec[c].empty()) decoded = std::span<double>(source_rec[c]);
-          kept[c * L.n_blocks + b] = encode_segment_finish(
-              d, std::span(cs.x.data() + c * cs.n_frames + f0, n), std::span(cs.valid.data() + c * cs.n_frames + f0, n),
-              ref[i], ref2[i], base_bound, seg, final_q[c], decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0,
-              axis, d.reference == kNoReference ? nullptr : &final_models[d.reference], &final_models[c], refs, flight[i]);
-          true_depth[c] = 0;
-          for (const std::size_t r : refs)
-            if (r != kNoReference) true_depth[c] = std::max(true_depth[c], true_depth[r] + 1);
-          chosen_refs[c] = refs;
-        }
-      });
-      lo = hi;
+          TrellisJob* const jobs[2] = {&flight[0].job, count == 2 ? &flight[1].job : nullptr};
+          dependent_quantize(jobs);
+          for (std::size_t i = 0; i < count; ++i) {
+            const std::size_t c = groups[first + i];
+            const SegmentDraft& d = drafts[c];
+            std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
+            seg.clear();
+            std::array<std::size_t, 2> refs;
+            // A copy's source keeps its samples for the copy (its stats) when set.decoded does not.
+            std::span<double> decoded =
+                set.decoded.empty() ? std::span<double>() : std::span<double>(set.decoded.data() + c * cs.n_frames + f0, n);
+            if (decoded.empty() && !stats.empty() && !source_rec[c].empty()) decoded = std::span<double>(source_rec[c]);
+            kept[c * L.n_blocks + b] = encode_segment_finish(
+                d, std::span(cs.x.data() + c * cs.n_frames + f0, n), std::span(cs.valid.data() + c * cs.n_frames + f0, n),
+                ref[i], ref2[i], base_bound, seg, final_q[c], decoded, stats.empty() ? nullptr : &stats[c * L.n_blocks + b], f0,
+                axis, d.reference == kNoReference ? nullptr : &final_models[d.reference], &final_models[c], refs, flight[i]);
+            true_depth[c] = 0;
+            for (const std::size_t r : refs)
+              if (r != kNoReference) true_depth[c] = std::max(true_depth[c], true_depth[r] + 1);
+            chosen_refs[c] = refs;
+          }
+        });
+        lo = hi;
+      }
+    };
+    code_dct(order);
+    // A time-first segment stays in the time domain if its estimate is below its DCT estimate times what the DCT
+    // segments above took of theirs; else it is coded in the DCT after them, all at one depth (so none is another's
+    // second reference), with its first reference if that one is coded by now and the chain stays short enough.
+    double spent = 0, estimated = 0;
+    std::size_t measured = 0;
+    for (std::size_t c : chans) {
+      const double e = drafts[c].direct.bits - drafts[c].reference_gain;
+      if (drafts[c].all_gap || !(e > 0)) continue;
+      spent += 8.0 * static_cast<double>(set.segments[c * L.n_blocks + b].size());
+      estimated += e;
+      ++measured;
     }
+    const double ratio = measured >= kDctRatioSegments ? spent / estimated : kDctSpentRatio;
+    std::vector<std::size_t> late;
+    std::erase_if(timed, [&](std::size_t c) {
+      const SegmentDraft& d = drafts[c];
+      if (d.time_bits < ratio * (d.direct.bits - d.reference_gain)) return false;
+      late.push_back(c);
+      return true;
+    });
+    if (!late.empty()) {
+      std::size_t top = 0;
+      for (std::size_t c : chans) top = std::max(top, depth[c]);
+      for (std::size_t c : late) {
+        SegmentDraft& d = drafts[c];
+        d.time_first = false;
+        depth[c] = top + 1;
+        const std::size_t r = d.reference;
+        if (r != kNoReference && (drafts[r].time_first || std::find(late.begin(), late.end(), r) != late.end() ||
+                                  true_depth[r] + 1 > kEncoderReferenceDepth)) {
+          d.reference = kNoReference;
+          d.weight = kWeightOne;
+        }
+      }
+      code_dct(late);
+      chans.insert(chans.end(), late.begin(), late.end());
+    }
+    parallel_for(timed.size(), threads, [&](std::size_t i) { code_time_domain(cs, b, axis, L, base_bound, plans, timed[i], set, kept, stats, &drafts[timed[i]].time_q, false); });
     // spec §3.5: a segment that no other names (as a reference or a copy's source) and costs more than
     // kTimeDomainTryBits per valid sample is also coded in the time domain, and the smaller kept: a channel that
     // jumps (the unlabelled trajectories of btkdata/Gait.trc: a point of one marker, then of another) costs the DCT
@@ -1702,33 +1842,11 @@ class MocarcDct final : public Scheme {
         if (r != kNoReference) named[r] = 1;
     for (const auto& cr : copies) named[cr.second] = 1;
     for (std::size_t c : chans) {
-      std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
+      const std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
       if (named[c] || drafts[c].all_gap) continue;
-      const std::span<const double> x(cs.x.data() + c * cs.n_frames + f0, n);
-      const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
       if (8.0 * static_cast<double>(seg.size()) <= kTimeDomainTryBits * static_cast<double>(drafts[c].valid_count)) continue;
-      const double bound = segment_bound(base_bound, plans[c].bound_shift);
-      thread_local std::vector<std::int64_t> Q;
-      thread_local std::vector<std::uint8_t> alt;
-      if (!time_values(x, valid, bound, Q)) continue;
-      alt.clear();
-      write_time_segment(plans[c].bound_shift, Q, alt);
-      if (alt.size() >= seg.size()) continue;
-      seg.assign(alt.begin(), alt.end());
-      // The study's "coefficients kept": here the non-zero values the segment stores, Q[0] and the residuals.
-      std::size_t stored = Q[0] != 0 ? 1 : 0;
-      for (std::size_t t = 1; t < n; ++t) stored += time_residual(Q, t) != 0 ? 1 : 0;
-      kept[c * L.n_blocks + b] = stored;
-      // What the decoder makes of it: its own reconstruct().
-      thread_local SegmentSymbols ts;
-      thread_local std::vector<double> rec;
-      ts.time_domain = true;
-      ts.bound_shift = plans[c].bound_shift;
-      ts.coefficients.assign(Q.begin(), Q.end());
-      rec.resize(n);
-      reconstruct(ts, {}, base_bound, n, rec);
-      if (!set.decoded.empty()) std::copy(rec.begin(), rec.end(), set.decoded.begin() + static_cast<std::ptrdiff_t>(c * cs.n_frames + f0));
-      if (!stats.empty()) stats[c * L.n_blocks + b] = segment_stats(x, rec, valid, n, 3 * static_cast<std::uint64_t>(f0) + axis);
+      code_time_domain(cs, b, axis, L, base_bound, plans, c, set, kept, stats,
+                       std::isfinite(drafts[c].time_bits) ? &drafts[c].time_q : nullptr, true);
     }
     for (const auto& [c, r] : copies) {
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];

@@ -302,7 +302,7 @@ MOCARC_CLONES void write_segment(const SegmentSymbols& s, std::size_t n, std::ve
   append_body(rc, out);
 }
 
-void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, std::vector<std::uint8_t>& out) {
+MOCARC_CLONES void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, std::vector<std::uint8_t>& out) {
   // spec §3.5: the header byte, bound_shift unless it is 0.
   out.push_back(static_cast<std::uint8_t>(kHeaderTimeDomain | (bound_shift != 0 ? kHeaderExplicitStep : 0)));
   if (bound_shift != 0) out.push_back(static_cast<std::uint8_t>(bound_shift));
