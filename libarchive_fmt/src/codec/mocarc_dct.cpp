@@ -767,14 +767,17 @@ MOCARC_CLONES bool time_values(std::span<const double> x, std::span<const std::u
   return true;
 }
 
-// An estimate of a time-domain segment of Q's bits (spec §3.5): the entropy of its tree symbols' histogram (what a
-// coder without contexts reaches once adapted) plus its direct bits (signs, bits below the leading two, escapes).
-// Four histograms, one per t % 4, so that consecutive samples of the same symbol do not wait on each other's
-// increment; integer sums, the same values as one histogram of doubles. The symbol and direct bits of a magnitude
-// below 64 come from a table (tree_symbol's branches on small magnitudes were mispredicted).
+// The direct bits of a time-domain value of magnitude a and bit length L (spec §6.2): its sign, the bits below the
+// leading two, and an escape's length bits (counted as a gamma code's).
 unsigned time_direct_bits(std::uint64_t a, unsigned L) {
   return (a != 0 ? 1u : 0u) + (L >= 2 ? L - 2 : 0u) + (L >= 8 ? 2u * static_cast<unsigned>(std::bit_width(L - 7u)) : 0u);
 }
+
+// An estimate of a time-domain segment of Q's bits (spec §3.5): the entropy of its tree symbols' histogram (what a
+// coder without contexts reaches once adapted) plus its direct bits. Four histograms, one per t % 4, so that
+// consecutive samples of the same symbol do not wait on each other's increment; integer sums, the same values as
+// one histogram of doubles. The symbol and direct bits of a magnitude below 64 come from a table (tree_symbol's
+// compares on small magnitudes were mispredicted branches: encode at 0.1 mm 89.2 -> 95.6 MB/s).
 MOCARC_CLONES double time_bits_estimate(std::span<const std::int64_t> Q) {
   static const auto small = [] {
     std::array<std::pair<std::uint8_t, std::uint8_t>, 64> t{};
