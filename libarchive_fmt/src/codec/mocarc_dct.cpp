@@ -871,10 +871,10 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   d.tail[N] = 0.0;
   suffix_energies(d.coef.data(), N, 0.0, d.tail.data());
   d.direct = choose_cutoff(Spectrum{{}, d.coef, {}, d.q, {}, d.tail}, N, step, bound, n, N);
-  // A draft above kUnreferencedBits per valid sample whose time-domain coding is estimated smaller is no
-  // reference's candidate, so that its segment may be coded in the time domain (spec §3.5: a segment another names
-  // may not be): the unlabelled trajectories of btkdata/Gait.trc, 24337 -> 19272 codec bytes at 0.5 mm.
-  // Its time-domain estimate, for a time-first segment (encode_block), above kTimeFirstBits per valid sample.
+  // Above kTimeFirstBits per valid sample, its time-domain estimate (for a time-first segment, encode_block). Above
+  // kUnreferencedBits, with the time domain estimated smaller, it is no reference's candidate, so that its segment
+  // may be coded in the time domain (spec §3.5: a segment another names may not be): the unlabelled trajectories of
+  // btkdata/Gait.trc, 24337 -> 19272 codec bytes at 0.5 mm.
   if (d.direct.bits > kTimeFirstBits * static_cast<double>(d.valid_count) &&
       time_values(std::span<const double>(x.data(), n), valid, bound, d.time_q)) {
     d.time_bits = time_bits_estimate(d.time_q);
@@ -1820,17 +1820,17 @@ class MocarcDct final : public Scheme {
     if (!late.empty()) {
       std::size_t top = 0;
       for (std::size_t c : chans) top = std::max(top, depth[c]);
+      // A reference still time-first (in the time domain, or one of these) is not coded in the DCT by now.
       for (std::size_t c : late) {
         SegmentDraft& d = drafts[c];
-        d.time_first = false;
         depth[c] = top + 1;
         const std::size_t r = d.reference;
-        if (r != kNoReference && (drafts[r].time_first || std::find(late.begin(), late.end(), r) != late.end() ||
-                                  true_depth[r] + 1 > kEncoderReferenceDepth)) {
+        if (r != kNoReference && (drafts[r].time_first || true_depth[r] + 1 > kEncoderReferenceDepth)) {
           d.reference = kNoReference;
           d.weight = kWeightOne;
         }
       }
+      for (std::size_t c : late) drafts[c].time_first = false;
       code_dct(late);
       chans.insert(chans.end(), late.begin(), late.end());
     }
