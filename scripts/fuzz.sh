@@ -36,7 +36,7 @@ for i, path in enumerate(files):
     for size in sizes:
         offsets.append(offsets[-1] + int(size))
     for j in range(min(len(sizes), 40)):
-        sel = (version - 3) % 7 + 7 * (lengths.index(frames) if frames in lengths else 3)
+        sel = (version - 3) % 10 + 10 * (lengths.index(frames) if frames in lengths else 3)
         with open("%s/%d-%d" % (out, i, j), "wb") as g:
             g.write(bytes([sel]) + payload[offsets[j]:offsets[j + 1]])
 PY

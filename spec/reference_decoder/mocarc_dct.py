@@ -12,8 +12,8 @@ Raises ValueError on a damaged segment.
 """
 import numpy as np
 
-VERSION = 11  # spec §2: the codec parameter "version" mocarc writes
-VERSIONS = (3, 4, 5, 6, 7, 8, 9, 10, 11)  # the versions this decoder reads (spec §9: versions 3 to 10's archives stay readable)
+VERSION = 12  # spec §2: the codec parameter "version" mocarc writes
+VERSIONS = (3, 4, 5, 6, 7, 8, 9, 10, 11, 12)  # the versions this decoder reads (spec §9: versions 3 to 11's archives stay readable)
 
 # spec §5.2
 PROB_BITS = 11
@@ -930,24 +930,18 @@ def _is_all_gap(data):
 
 
 def parse_header(data, version=VERSION):
-    """spec §3 (versions 6 to 11): the header's fields and where the body starts, or None for an all-gap block.
+    """spec §3 (versions 6 to 12): the header's fields and where the body starts, or None for an all-gap block.
     Version 10: a copy segment (§3.4) is {"copy_of": its source channel}; version 11: a time-domain segment (§3.5)
-    has "time_domain" True and no step code."""
+    has "time_domain" True and no step code; version 12: "rice" True if its body is Rice-coded (§3.5.2)."""
     data = bytes(data)
     if _is_all_gap(data):
         return None
     h, pos = data[0], 1
-    if version >= 10 and h & 0x20:                                        # spec §3.4: a copy segment
-        if h != 0x20:
-            raise ValueError("a copy's header byte has other bits set")
-        r, pos = _leb128(data, pos, "copied channel")
-        if pos != len(data):
-            raise ValueError("copy segment has trailing bytes")
-        return {"copy_of": r}
     if version >= 11 and h & 0x40:                                        # spec §3.5: a time-domain segment
-        if h & 0x3F:
+        if h & (0x1F if version >= 12 else 0x3F):                          # bit 5 (version 12): Rice-coded
             raise ValueError("a time-domain header byte has other bits set")
-        seg = {"time_domain": True, "bound_shift": 0, "reference": None, "reference2": None, "copy_of": None}
+        seg = {"time_domain": True, "rice": bool(h & 0x20), "bound_shift": 0, "reference": None, "reference2": None,
+               "copy_of": None}
         if h & 0x80:
             if len(data) < 2:
                 raise ValueError("segment is shorter than its header")
@@ -956,6 +950,13 @@ def parse_header(data, version=VERSION):
             raise ValueError("segment has no body")
         seg["body_at"] = pos
         return seg
+    if version >= 10 and h & 0x20:                                        # spec §3.4: a copy segment
+        if h != 0x20:
+            raise ValueError("a copy's header byte has other bits set")
+        r, pos = _leb128(data, pos, "copied channel")
+        if pos != len(data):
+            raise ValueError("copy segment has trailing bytes")
+        return {"copy_of": r}
     seg = {"bound_shift": 0, "step_code": DEFAULT_STEP_CODE if version >= 9 else DEFAULT_STEP_CODE_V8,
            "reference": None, "weight": 1 << WEIGHT_SHIFT, "reference2": None, "weight2": 0, "copy_of": None}
     if h & (0 if version >= 11 else 0x40 if version >= 10 else 0x60 if version >= 9 else 0x70 if version >= 7 else 0x78):
@@ -1041,8 +1042,74 @@ def _dc(rc, probs, off):
     return -a if neg else a
 
 
+# spec §3.5.2 (version 12): the Rice parameter of a time-domain residual by the row of its context sum; the escape
+RICE_K = (0, 0, 1, 1, 2, 2, 2, 3, 3, 4, 4, 5, 5, 5, 6, 6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12)
+ESCAPE_ZEROS = 20
+ESCAPE_LENGTH_BITS = 6
+
+
+def _unzigzag(u):
+    """spec §3.5: the signed value v with zz(v) = u (zz(v) = 2v for v >= 0, -2v - 1 for v < 0)."""
+    return u // 2 if u % 2 == 0 else -(u + 1) // 2
+
+
+def _time_values_rice(body, n):
+    """spec §3.5.2 (version 12): the body as bits from its first byte, most significant first: Q[0] in Exp-Golomb of
+    zz(Q[0]) + 1, then r[t] as Rice codes with k = RICE_K[row(context sum)] and an escape; Q[t] = 2 Q[t-1] - Q[t-2]
+    + r[t] with Q[-1] = Q[0]; the body ends in the byte of its last bit, its later bits 0."""
+    pos = 0
+
+    def bit():
+        nonlocal pos
+        b = (body[pos >> 3] >> (7 - (pos & 7))) & 1 if (pos >> 3) < len(body) else 0
+        pos += 1
+        return b
+
+    def bits(count):
+        v = 0
+        for _ in range(count):
+            v = (v << 1) | bit()
+        return v
+
+    z = 0
+    while z < 63 and bit() == 0:
+        z += 1
+    if z >= 63:
+        raise ValueError("first value out of range")
+    Q = [_unzigzag(((1 << z) | bits(z)) - 1)]
+    if abs(Q[0]) >= MAX_MAGNITUDE:
+        raise ValueError("first value out of range")
+    prev1 = prev2 = prev3 = prev4 = 0
+    for t in range(1, n):
+        csum = prev1 + (prev2 + prev3 + prev4 + 1) // 2
+        k = RICE_K[rest_row(csum)]
+        q = 0
+        while q < ESCAPE_ZEROS and bit() == 0:
+            q += 1
+        if q < ESCAPE_ZEROS:
+            u = (q << k) | bits(k)
+        else:
+            length = bits(ESCAPE_LENGTH_BITS)
+            if length == 0:
+                raise ValueError("value out of range")
+            u = (1 << (length - 1)) | bits(length - 1)
+            if u >> k < ESCAPE_ZEROS:
+                raise ValueError("an escape of a short value")
+        r = _unzigzag(u)
+        v = 2 * Q[t - 1] - Q[t - 2 if t >= 2 else 0] + r
+        if abs(v) >= MAX_MAGNITUDE:
+            raise ValueError("value out of range")
+        Q.append(v)
+        prev4, prev3, prev2, prev1 = prev3, prev2, prev1, min(abs(r), 1 << 20)
+    if (pos + 7) // 8 != len(body):
+        raise ValueError("segment is truncated" if pos > 8 * len(body) else "segment has trailing bytes")
+    if pos % 8 and (body[-1] << (pos % 8)) & 0xFF:
+        raise ValueError("the last byte's padding bits are not 0")
+    return Q
+
+
 def _time_values(rc, n):
-    """spec §3.5 (version 11): Q[0] as §4 step 2's DC, then r[t] as tree values of band group 7, the context sums over
+    """spec §3.5.1 (versions 11 and 12): Q[0] as §4 step 2's DC, then r[t] as tree values of band group 7, the context sums over
     the previous |r|; Q[t] = 2 Q[t-1] - Q[t-2] + r[t] with Q[-1] = Q[0]."""
     probs, off = list(INIT_PROBS_V8), OFFSET_V8
     Q = [_dc(rc, probs, off)]
@@ -1079,6 +1146,9 @@ def parse_segment(data, n, version=VERSION, init_corrections=None):
         if seg.get("copy_of") is not None:
             raise ValueError("a copy segment has no body: it decodes as its source (spec §3.4, _resolve)")
         body = data[seg["body_at"]:]                                      # spec §3.2
+        if seg.get("rice"):                                               # spec §3.5.2
+            seg["Q"] = _time_values_rice(body, n)
+            return seg
         rc = RangeDecoder64(body, RawBits(body, backward=True), backward=True)
         if seg.get("time_domain"):
             seg["Q"] = _time_values(rc, n)

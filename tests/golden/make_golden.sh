@@ -100,3 +100,5 @@ make cmu-slice-study-fft "$src/cmu_85_02_slice.trc" --scheme study-fft --window 
 make "eb015pi-mocarc-dct-v$dct" "$root/samples/Eb015pi.c3d" --scheme mocarc-dct --max-error 0.5
 if [ "$dct" -ge 10 ]; then make "duplicate-mocarc-dct-v$dct" "$src/duplicate.trc" --scheme mocarc-dct --max-error 0.1; fi
 if [ "$dct" -ge 11 ]; then make "jumpy-mocarc-dct-v$dct" "$src/jumpy.trc" --scheme mocarc-dct --max-error 0.5; fi
+# version 12's Rice-coded time-domain bodies (spec §3.5.2): the dance slice at a bound below its capture noise
+if [ "$dct" -ge 12 ]; then make "cmu-slice-fine-mocarc-dct-v$dct" "$src/cmu_85_02_slice.trc" --scheme mocarc-dct --max-error 0.05; fi

@@ -535,7 +535,7 @@ TEST(MocarcDct, EncoderBytesArePinned) {
   auto rec = read_recording((std::filesystem::path(MOCARC_SOURCE_DIR) / "samples" / "cmu_85_02_dance.c3d").string());
   ASSERT_TRUE(rec.ok()) << rec.error().message;
   const ChannelSet cs = channels_from_recording(*rec);
-  const std::pair<double, const char*> pins[] = {{0.1, "141a9a67de6b4a30e316fdd269cb7ed7a3d45401a83174d9040ec17c79963e71"},
+  const std::pair<double, const char*> pins[] = {{0.1, "e3a140187be395c9843827515b07d6e9e84fcb8559aead1301759ae28b4c0c4a"},
                                                 {0.5, "1cae95e92cf11d97f691621f97da81772310d3b73b6556e471268a9f010ae740"},
                                                 {1.0, "47d69e174ee9af20c10a9c17cd62474d5d24c02f45044e3dfddc974506c0e8d4"}};
   for (const auto& [bound, pin] : pins) {
@@ -708,9 +708,10 @@ TEST(MocarcDct, CopySegments) {
   for (std::size_t f = 0; f < L.block_frames; ++f) ASSERT_EQ(got[f], (*dec)[who * cs.n_frames + f]) << f;
 }
 
-// spec §3.5 (version 11): the points of an unlabelled trajectory are coded in the time domain, within the bound; the
-// values a time-domain segment holds are the ones written; bit 6 with other bits, a value past 2^62, a truncated
-// body, a reference to or a copy of a time-domain segment, and one in version 10, are damaged.
+// spec §3.5 (versions 11 and 12): the points of an unlabelled trajectory are coded in the time domain, within the
+// bound; the values a time-domain segment holds are the ones written, in both codings of its body; bit 6 with other
+// bits, a Rice-coded body before version 12, a value past 2^62, a truncated body, trailing bytes or padding, a
+// needless escape, a reference to or a copy of a time-domain segment, and one in version 10, are damaged.
 TEST(MocarcDct, TimeDomainSegments) {
   using namespace detail::dct;
   const ChannelSet cs = jumpy_channels(1500);
@@ -719,38 +720,62 @@ TEST(MocarcDct, TimeDomainSegments) {
   auto enc = dct_scheme().encode(cs, o);
   ASSERT_TRUE(enc.ok()) << enc.error().message;
   const EncodedLayout& L = enc->layout;
-  for (std::size_t c = 0; c < cs.n_channels; ++c)
-    EXPECT_EQ(enc->segments[c * L.n_blocks][0] == 0x40, c >= 3) << "channel " << c;
+  for (std::size_t c = 0; c < cs.n_channels; ++c) {
+    const std::uint8_t h = enc->segments[c * L.n_blocks][0];
+    EXPECT_EQ(h == 0x40 || h == 0x60, c >= 3) << "channel " << c << ": " << int{h};
+  }
   auto dec = decode_all(dct_scheme(), *enc);
   ASSERT_TRUE(dec.ok()) << dec.error().message;
   const ChannelErrors e = measure_errors(cs, *dec);
   for (std::size_t c = 0; c < cs.n_channels; ++c) EXPECT_LE(e.max_abs_error[c], 0.5) << "channel " << c;
   EXPECT_EQ(enc->max_abs_error, e.max_abs_error);  // the encoder's own measure is the decoder's
 
-  // The values, and the range check on Q[t] = 2 Q[t-1] - Q[t-2] + r[t].
+  // The values, and the range check on Q[t] = 2 Q[t-1] - Q[t-2] + r[t], in both codings; escapes of the Rice codes
+  // (residuals of 2^60 and 2^61 - 7 after small ones).
   const std::int64_t big = std::int64_t{1} << 60;
-  std::vector<std::uint8_t> bytes;
-  write_time_segment(3, std::vector<std::int64_t>{-5, big, 2 * big, 2 * big - 7}, bytes);
-  EXPECT_EQ(bytes[0], 0xC0);
-  EXPECT_EQ(bytes[1], 3);
   SegmentSymbols s;
   bool all_gap = false;
-  ASSERT_TRUE(read_segment(bytes, 4, s, all_gap).ok());
-  EXPECT_TRUE(s.time_domain);
-  EXPECT_EQ(s.bound_shift, 3u);
-  EXPECT_EQ(s.coefficients, (std::vector<std::int64_t>{-5, big, 2 * big, 2 * big - 7}));
-  EXPECT_FALSE(read_segment(bytes, 4, s, all_gap, 10).ok());  // version 10: bit 6 is reserved
-  bytes.clear();
-  write_time_segment(0, std::vector<std::int64_t>{0, 3 * big, 6 * big}, bytes);  // |Q[2]| = 6 2^60 >= 2^62
-  EXPECT_FALSE(read_segment(bytes, 3, s, all_gap).ok());
-  bytes.clear();
-  write_time_segment(0, std::vector<std::int64_t>{1, 2, 3, 40, 5}, bytes);
-  ASSERT_TRUE(read_segment(bytes, 5, s, all_gap).ok());
-  std::vector<std::uint8_t> other = bytes;
-  other[0] = 0x41;
-  EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
-  other.assign(bytes.begin(), bytes.end() - 1);
-  EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
+  for (const bool rice : {false, true}) {
+    SCOPED_TRACE(rice ? "Rice-coded" : "range-coded");
+    std::vector<std::uint8_t> bytes;
+    write_time_segment(3, std::vector<std::int64_t>{-5, big, 2 * big, 2 * big - 7}, rice, bytes);
+    EXPECT_EQ(bytes[0], rice ? 0xE0 : 0xC0);
+    EXPECT_EQ(bytes[1], 3);
+    ASSERT_TRUE(read_segment(bytes, 4, s, all_gap).ok());
+    EXPECT_TRUE(s.time_domain);
+    EXPECT_EQ(s.rice, rice);
+    EXPECT_EQ(s.bound_shift, 3u);
+    EXPECT_EQ(s.coefficients, (std::vector<std::int64_t>{-5, big, 2 * big, 2 * big - 7}));
+    EXPECT_EQ(read_segment(bytes, 4, s, all_gap, 11).ok(), !rice);  // version 11: bit 5 with bit 6 is damaged
+    EXPECT_FALSE(read_segment(bytes, 4, s, all_gap, 10).ok());      // version 10: bit 6 is reserved
+    bytes.clear();
+    write_time_segment(0, std::vector<std::int64_t>{0, 3 * big, 6 * big}, rice, bytes);  // |Q[2]| = 6 2^60 >= 2^62
+    EXPECT_FALSE(read_segment(bytes, 3, s, all_gap).ok());
+    bytes.clear();
+    write_time_segment(0, std::vector<std::int64_t>{1, 2, 3, 40, 5}, rice, bytes);
+    ASSERT_TRUE(read_segment(bytes, 5, s, all_gap).ok());
+    std::vector<std::uint8_t> other = bytes;
+    other[0] = static_cast<std::uint8_t>(other[0] | 0x01);
+    EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
+    other.assign(bytes.begin(), bytes.end() - 1);
+    EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
+    other = bytes;
+    other.push_back(0);
+    EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
+  }
+  // spec §3.5.2's bits, by hand. Q = {2, 3, 3}: Q[0] = 2, zz 4, 5 = 101 after two zeros: 00101; r[1] = 1, zz 2,
+  // k = 0: 001; r[2] = -1, zz 1, s = 1, k = 0: 01. 00101001 01(000000): 0x29 0x40.
+  const std::vector<std::uint8_t> hand = {0x60, 0x29, 0x40};
+  ASSERT_TRUE(read_segment(hand, 3, s, all_gap).ok());
+  EXPECT_EQ(s.coefficients, (std::vector<std::int64_t>{2, 3, 3}));
+  std::vector<std::uint8_t> written;
+  write_time_segment(0, std::vector<std::int64_t>{2, 3, 3}, true, written);
+  EXPECT_EQ(written, hand);
+  EXPECT_FALSE(read_segment(std::vector<std::uint8_t>{0x60, 0x29, 0x41}, 3, s, all_gap).ok());  // padding bit set
+  EXPECT_FALSE(read_segment(std::vector<std::uint8_t>{0x60, 0x29}, 3, s, all_gap).ok());        // truncated
+  // An escape where the plain code would do: r[1] = 1 (zz 2) as 20 zeros, L = 2 in 6 bits, then bit 0.
+  // 00101 then 20 zeros, 000010, 0: 00101000 00000000 00000000 00000100 (0x28 0x00 0x00 0x04), padding 0.
+  EXPECT_FALSE(read_segment(std::vector<std::uint8_t>{0x60, 0x28, 0x00, 0x00, 0x04}, 2, s, all_gap).ok());
 
   // A reference to, or a copy of, a time-domain segment (channel 3) is damaged, and says so.
   auto damage = [&](std::size_t c, std::vector<std::uint8_t> seg) {
@@ -782,7 +807,7 @@ TEST(MocarcDct, TimeFirstSegments) {
   std::size_t time = 0, dct = 0;
   for (const auto& seg : enc->segments) {
     if (seg.empty()) continue;
-    if (seg[0] & 0x40) ++time;
+    if (seg[0] != 0xFF && (seg[0] & 0x40)) ++time;
     else if (seg[0] != 0x20) ++dct;
   }
   EXPECT_GT(time, 0u);
@@ -931,18 +956,19 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
   const ChannelSet dance = dance_channels(4771);
   const ChannelSet twice = with_duplicate_marker(synthetic, 0, 7);  // copy segments (spec §3.4, version 10)
   const ChannelSet jumpy = jumpy_channels(3000);                    // time-domain segments (spec §3.5, version 11)
-  for (const int run : {0, 1, 2, 3, 4}) {
+  const ChannelSet fine = dance_channels(1200);                     // at 0.1 mm, Rice-coded ones (§3.5.2, version 12)
+  for (const int run : {0, 1, 2, 3, 4, 5}) {
     const bool rate = run == 1;
-    const ChannelSet& cs = run == 2 ? dance : run == 3 ? twice : run == 4 ? jumpy : synthetic;
+    const ChannelSet& cs = run == 2 ? dance : run == 3 ? twice : run == 4 ? jumpy : run == 5 ? fine : synthetic;
     test::TempDir dir;
     EncodeOptions o;
-    o.target = rate ? Target{TargetKind::max_error_rate, 1e-3} : Target{TargetKind::max_abs_error, 0.5};
+    o.target = rate ? Target{TargetKind::max_error_rate, 1e-3} : Target{TargetKind::max_abs_error, run == 5 ? 0.1 : 0.5};
     auto enc = dct_scheme().encode(cs, o);
     ASSERT_TRUE(enc.ok());
     auto dec = decode_all(dct_scheme(), *enc);
     ASSERT_TRUE(dec.ok());
     const EncodedLayout& L = enc->layout;
-    std::size_t explicit_steps = 0, predicted = 0, predicted2 = 0, copies = 0, time_domain = 0;
+    std::size_t explicit_steps = 0, predicted = 0, predicted2 = 0, copies = 0, time_domain = 0, rice = 0;
     {
       std::ofstream meta(dir.file("meta.txt"));
       meta.precision(17);
@@ -952,7 +978,8 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
       for (std::size_t i = 0; i < enc->segments.size(); ++i) {
         const std::vector<std::uint8_t>& g = enc->segments[i];
         copies += g[0] == 0x20;
-        time_domain += g[0] == 0x40 || g[0] == 0xC0;
+        time_domain += g[0] != 0xFF && (g[0] & 0x40) != 0;
+        rice += g[0] != 0xFF && (g[0] & 0x60) == 0x60;
         explicit_steps += g[0] != 0xFF && (g[0] & 0x80) != 0;
         predicted += g[0] != 0xFF && (g[0] & 0x07) != 0;
         predicted2 += g[0] != 0xFF && (g[0] & 0x08) != 0;
@@ -965,7 +992,8 @@ TEST(MocarcDct, PythonReferenceDecoderAgrees) {
     if (run != 4) {
       EXPECT_GT(predicted, 0u);
     }
-    EXPECT_EQ(time_domain > 0, run == 4) << "run " << run << ": " << time_domain;
+    EXPECT_EQ(time_domain > 0, run >= 4) << "run " << run << ": " << time_domain;
+    EXPECT_EQ(rice > 0, run == 5) << "run " << run << ": " << rice;
     if (run == 2) {
       EXPECT_GT(predicted2, 0u);
     }

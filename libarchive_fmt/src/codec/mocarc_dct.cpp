@@ -313,8 +313,8 @@ constexpr double kTimeDomainTryBits = 3.0;
 // recordings worse than without (opensim/subject02_running.trc 1.606 -> 1.722 at 0.5 mm), none with 8 at 0.5 and
 // 1.0 mm (bench/README.md, twenty-first session).
 constexpr double kUnreferencedBits = 8.0;
-// encode_block, time-first segments (spec §3.5): a draft above kTimeFirstBits per valid sample gets a time-domain
-// estimate (time_bits_estimate: within 4 % of the segment it gives, median 0.96). One whose estimate is below
+// encode_block, time-first segments (spec §3.5): a draft above kTimeFirstBits per valid sample gets its time-domain
+// bits (time_cost: the Rice-coded body's, exact, or the range-coded body's estimate). One whose bits are below
 // kTimeFirst of its DCT estimate (direct.bits less its reference's gain) skips the DCT's search and write, unless
 // a segment that stays in the DCT names it. It is then kept in the time domain if its estimate is below the DCT
 // estimate times what the block's DCT segments of the axis took of theirs (that ratio: median 0.62 at 0.1 mm on
@@ -322,6 +322,14 @@ constexpr double kUnreferencedBits = 8.0;
 // in the DCT after the others. Nine dance files at 0.1 / 0.5 / 1.0 mm, codec bytes 1146840 / 549209 / 374599 ->
 // 1105670 / 548274 / 374332, encode at 0.1 mm 69 -> 92 MB/s (bench/README.md, twenty-second session).
 constexpr double kTimeFirstBits = 5.0;
+// spec §3.5: a time-domain segment is Rice-coded (§3.5.2), 3 times faster to decode, unless its Rice bits pass
+// kRiceOverRange times the estimate of its range-coded body (§3.5.1). On the nine dance files' time-domain segments
+// at 0.1 mm (1145), the Rice bodies are 0.992 of the estimate and the range-coded ones 0.976 (medians); with 1.00 /
+// 1.02 / 1.04 / 1.06 / 1.08, 62 / 85 / 97 / 99.7 / 99.9 % of their samples are Rice-coded, their bytes +0.9 / +1.2
+// / +1.4 / +1.4 / +1.4 % over range-coding them all. btkdata/Gait.trc's unlabelled trajectories, mostly zero
+// residuals, would take 1.9 times the bytes Rice-coded at 0.5 mm; 1.05 codes 5 % of their samples so (+2.5 %).
+// Choosing by the actual bodies (writing both) measured no better (bench/README.md, twenty-third session).
+constexpr double kRiceOverRange = 1.05;
 constexpr double kTimeFirst = 0.75;
 constexpr double kDctSpentRatio = 0.62;
 constexpr std::size_t kDctRatioSegments = 4;
@@ -773,12 +781,22 @@ unsigned time_direct_bits(std::uint64_t a, unsigned L) {
   return (a != 0 ? 1u : 0u) + (L >= 2 ? L - 2 : 0u) + (L >= 8 ? 2u * static_cast<unsigned>(std::bit_width(L - 7u)) : 0u);
 }
 
-// An estimate of a time-domain segment of Q's bits (spec §3.5): the entropy of its tree symbols' histogram (what a
-// coder without contexts reaches once adapted) plus its direct bits. Four histograms, one per t % 4, so that
-// consecutive samples of the same symbol do not wait on each other's increment; integer sums, the same values as
-// one histogram of doubles. The symbol and direct bits of a magnitude below 64 come from a table (tree_symbol's
-// compares on small magnitudes were mispredicted branches: encode at 0.1 mm 89.2 -> 95.6 MB/s).
-MOCARC_CLONES double time_bits_estimate(std::span<const std::int64_t> Q) {
+// spec §3.5: what a time-domain segment of Q costs: its Rice-coded body's bits (§3.5.2, exact) and an estimate of
+// its range-coded one's (§3.5.1), in one pass. The estimate is the entropy of the tree symbols' histogram (what a
+// coder without contexts reaches once adapted) plus the direct bits; it is 4 % above the bodies it gives (median,
+// 0.1 mm). Four histograms, one per t % 4, so that consecutive samples of the same symbol do not wait on each
+// other's increment; integer sums, the same values as one histogram of doubles. The symbol and direct bits of a
+// magnitude below 64 come from a table (tree_symbol's compares on small magnitudes were mispredicted branches:
+// encode at 0.1 mm 89.2 -> 95.6 MB/s, twenty-second session).
+struct TimeCost {
+  double rice = std::numeric_limits<double>::infinity();
+  double range = std::numeric_limits<double>::infinity();
+  // Which body the encoder writes: the Rice-coded one, 3 times faster to decode, unless its bits pass
+  // kRiceOverRange times the range-coded estimate; and the bits of that one.
+  bool use_rice() const { return rice <= kRiceOverRange * range; }
+  double bits() const { return use_rice() ? rice : range; }
+};
+MOCARC_CLONES TimeCost time_cost(std::span<const std::int64_t> Q) {
   static const auto small = [] {
     std::array<std::pair<std::uint8_t, std::uint8_t>, 64> t{};
     for (std::uint64_t a = 0; a < t.size(); ++a) {
@@ -788,10 +806,18 @@ MOCARC_CLONES double time_bits_estimate(std::span<const std::int64_t> Q) {
     }
     return t;
   }();
+  if (Q.empty()) return {};
   std::array<std::array<std::uint32_t, 16>, 4> count{};
-  std::uint64_t direct = 0;
+  std::uint64_t direct = 0, rice = first_value_bits(Q[0]);
+  std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
   for (std::size_t t = 1; t < Q.size(); ++t) {
-    const std::uint64_t a = magnitude(time_residual(Q, t));
+    const std::int64_t r = time_residual(Q, t);
+    const std::uint64_t a = magnitude(r);
+    rice += rice_code_bits(zigzag(r), context_sum(prev1, prev2, prev3, prev4));
+    prev4 = prev3;
+    prev3 = prev2;
+    prev2 = prev1;
+    prev1 = std::min<std::uint64_t>(a, 1u << 20);
     if (a < small.size()) [[likely]] {
       ++count[t & 3][small[a].first];
       direct += small[a].second;
@@ -801,13 +827,13 @@ MOCARC_CLONES double time_bits_estimate(std::span<const std::int64_t> Q) {
       direct += time_direct_bits(a, L);
     }
   }
-  const double total = static_cast<double>(Q.empty() ? 0 : Q.size() - 1);
+  const double total = static_cast<double>(Q.size() - 1);
   double bits = static_cast<double>(direct);
   for (std::size_t S = 0; S < 16; ++S) {
     const double c = static_cast<double>(count[0][S] + count[1][S] + count[2][S] + count[3][S]);
     if (c > 0) bits += c * std::log2(total / c);
   }
-  return bits;
+  return {static_cast<double>(rice), bits};
 }
 
 struct ChannelPlan {
@@ -832,9 +858,9 @@ struct SegmentDraft {
   // Too costly to be a reference (spec §3.5), since the time domain is likely to code it in fewer bits: left free
   // to be coded there (draft_segment).
   bool time_likely = false;
-  // The estimated bits of its time-domain coding (infinity if not estimated) and its values then (time_values);
+  // The bits of its time-domain coding (infinity if not counted) and its values then (time_values);
   // the estimated gain of its chosen reference over direct.bits (choose_references).
-  double time_bits = std::numeric_limits<double>::infinity();
+  TimeCost time;
   std::vector<std::int64_t> time_q;
   double reference_gain = 0;
   // Coded in the time domain without a DCT coding to compare (encode_block).
@@ -852,7 +878,7 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   d.valid_count = static_cast<std::size_t>(std::count(valid.begin(), valid.end(), std::uint8_t{1}));
   d.all_gap = d.valid_count == 0;
   d.time_likely = d.time_first = false;
-  d.time_bits = std::numeric_limits<double>::infinity();
+  d.time = TimeCost{};
   d.reference_gain = 0;
   if (d.all_gap) return;
   d.bound = bound;
@@ -871,14 +897,14 @@ MOCARC_CLONES void draft_segment(std::vector<double>& x, std::span<const std::ui
   d.tail[N] = 0.0;
   suffix_energies(d.coef.data(), N, 0.0, d.tail.data());
   d.direct = choose_cutoff(Spectrum{{}, d.coef, {}, d.q, {}, d.tail}, N, step, bound, n, N);
-  // Above kTimeFirstBits per valid sample, its time-domain estimate (for a time-first segment, encode_block). Above
+  // Above kTimeFirstBits per valid sample, its time-domain bits (for a time-first segment, encode_block). Above
   // kUnreferencedBits, with the time domain estimated smaller, it is no reference's candidate, so that its segment
   // may be coded in the time domain (spec §3.5: a segment another names may not be): the unlabelled trajectories of
   // btkdata/Gait.trc, 24337 -> 19272 codec bytes at 0.5 mm.
   if (d.direct.bits > kTimeFirstBits * static_cast<double>(d.valid_count) &&
       time_values(std::span<const double>(x.data(), n), valid, bound, d.time_q)) {
-    d.time_bits = time_bits_estimate(d.time_q);
-    d.time_likely = d.direct.bits > kUnreferencedBits * static_cast<double>(d.valid_count) && d.time_bits < d.direct.bits;
+    d.time = time_cost(d.time_q);
+    d.time_likely = d.direct.bits > kUnreferencedBits * static_cast<double>(d.valid_count) && d.time.bits() < d.direct.bits;
   }
   std::size_t K = 0;
   for (std::size_t k = 0; k < d.direct.k; ++k)
@@ -1635,7 +1661,7 @@ class MocarcDct final : public Scheme {
   static bool code_time_domain(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
                                std::span<const ChannelPlan> plans, std::size_t c, EncodedSet& set, std::vector<std::size_t>& kept,
                                std::vector<SegmentStats>& stats, const std::vector<std::int64_t>* values,
-                               bool only_if_smaller) {
+                               const TimeCost* cost, bool only_if_smaller) {
     const std::size_t f0 = b * L.block_frames, n = std::min(cs.n_frames, f0 + L.block_frames) - f0;
     const std::span<const double> x(cs.x.data() + c * cs.n_frames + f0, n);
     const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
@@ -1645,8 +1671,9 @@ class MocarcDct final : public Scheme {
     thread_local std::vector<std::uint8_t> alt;
     if (!values && !time_values(x, valid, bound, own)) return false;
     const std::vector<std::int64_t>& Q = values ? *values : own;
+    const TimeCost tc = cost ? *cost : time_cost(Q);
     alt.clear();
-    write_time_segment(plans[c].bound_shift, Q, alt);
+    write_time_segment(plans[c].bound_shift, Q, tc.use_rice(), alt);
     if (only_if_smaller && alt.size() >= seg.size()) return false;
     seg.assign(alt.begin(), alt.end());
     // The study's "coefficients kept": here the non-zero values the segment stores, Q[0] and the residuals.
@@ -1711,7 +1738,7 @@ class MocarcDct final : public Scheme {
     // of the DCT's coding below and are no second reference's candidates.
     for (std::size_t c : chans) {
       SegmentDraft& d = drafts[c];
-      d.time_first = !d.all_gap && d.time_bits < kTimeFirst * (d.direct.bits - d.reference_gain);
+      d.time_first = !d.all_gap && d.time.bits() < kTimeFirst * (d.direct.bits - d.reference_gain);
     }
     for (const auto& cr : copies) drafts[cr.second].time_first = false;
     for (std::size_t c : chans)
@@ -1813,7 +1840,7 @@ class MocarcDct final : public Scheme {
     std::vector<std::size_t> late;
     std::erase_if(timed, [&](std::size_t c) {
       const SegmentDraft& d = drafts[c];
-      if (d.time_bits < ratio * (d.direct.bits - d.reference_gain)) return false;
+      if (d.time.bits() < ratio * (d.direct.bits - d.reference_gain)) return false;
       late.push_back(c);
       return true;
     });
@@ -1834,7 +1861,7 @@ class MocarcDct final : public Scheme {
       code_dct(late);
       chans.insert(chans.end(), late.begin(), late.end());
     }
-    parallel_for(timed.size(), threads, [&](std::size_t i) { code_time_domain(cs, b, axis, L, base_bound, plans, timed[i], set, kept, stats, &drafts[timed[i]].time_q, false); });
+    parallel_for(timed.size(), threads, [&](std::size_t i) { code_time_domain(cs, b, axis, L, base_bound, plans, timed[i], set, kept, stats, &drafts[timed[i]].time_q, &drafts[timed[i]].time, false); });
     // spec §3.5: a segment that no other names (as a reference or a copy's source) and costs more than
     // kTimeDomainTryBits per valid sample is also coded in the time domain, and the smaller kept: a channel that
     // jumps (the unlabelled trajectories of btkdata/Gait.trc: a point of one marker, then of another) costs the DCT
@@ -1849,7 +1876,8 @@ class MocarcDct final : public Scheme {
       if (named[c] || drafts[c].all_gap) continue;
       if (8.0 * static_cast<double>(seg.size()) <= kTimeDomainTryBits * static_cast<double>(drafts[c].valid_count)) continue;
       code_time_domain(cs, b, axis, L, base_bound, plans, c, set, kept, stats,
-                       std::isfinite(drafts[c].time_bits) ? &drafts[c].time_q : nullptr, true);
+                       std::isfinite(drafts[c].time.rice) ? &drafts[c].time_q : nullptr,
+                       std::isfinite(drafts[c].time.rice) ? &drafts[c].time : nullptr, true);
     }
     for (const auto& [c, r] : copies) {
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];

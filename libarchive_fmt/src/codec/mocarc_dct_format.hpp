@@ -17,7 +17,7 @@
 
 namespace mocarc::detail::dct {
 
-inline constexpr std::int64_t kFormatVersion = 11;      // spec §2: params "version" (3 to 10 are decoded too, spec §9)
+inline constexpr std::int64_t kFormatVersion = 12;      // spec §2: params "version" (3 to 11 are decoded too, spec §9)
 inline constexpr std::size_t kDefaultBlockFrames = 2048; // spec §2: 2048 measured 1.3 % smaller than 1024, 4096 only 0.5 % more (bench/README)
 // spec §2: the encoder's block length for a recording of n frames: kDefaultBlockFrames, except that a recording
 // of at most kMaxSingleBlockFrames frames whose last block would be shorter than kShortLastBlock frames is one
@@ -41,8 +41,10 @@ inline constexpr unsigned kStepCodeBias = 128;           // spec §3: step = bou
 // samples of another channel (spec §3.4); bit 5 with any other bit is damaged.
 inline constexpr std::uint8_t kCopySegment = 0x20;
 inline constexpr std::uint8_t kHeaderReservedV10 = 0x40;
-// Version 11: bit 6 is a time-domain segment (spec §3.5), with bit 7 (its bound_shift byte) and no other bit.
+// Version 11: bit 6 is a time-domain segment (spec §3.5), with bit 7 (its bound_shift byte) and no other bit;
+// version 12: and bit 5, a Rice-coded body (spec §3.5.2).
 inline constexpr std::uint8_t kHeaderTimeDomain = 0x40;
+inline constexpr std::uint8_t kHeaderRice = 0x20;
 inline constexpr std::uint8_t kHeaderExplicitStep = 0x80;
 inline constexpr std::uint8_t kHeaderSecondReference = 0x08;
 inline constexpr std::uint8_t kHeaderDependent = 0x10;
@@ -77,6 +79,13 @@ inline constexpr std::int64_t kMaxCoefficient = std::int64_t{1} << 62;  // spec 
 inline constexpr unsigned kBands = 16;
 inline constexpr unsigned kClasses = 10;                 // classes of the context sum (zero, gt1, gt2)
 inline constexpr unsigned kRestRows = 28;                // half-octaves of the context sum (rest)
+// spec §3.5.2 (version 12): a time-domain residual's Rice parameter by the row of its context sum (rest_row), and its
+// escape: kTimeEscapeZeros zero bits, then the bit length of the mapped value in kTimeEscapeLengthBits bits. The
+// table was fitted on the time-domain residuals of the nine dance files at 0.1 mm (rows from 12 on: row / 2 - 1).
+inline constexpr std::uint8_t kTimeRiceK[kRestRows] = {0, 0, 1, 1, 2, 2, 2, 3, 3, 4, 4, 5, 5, 5,
+                                                       6, 6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12};
+inline constexpr unsigned kTimeEscapeZeros = 20;
+inline constexpr unsigned kTimeEscapeLengthBits = 6;
 inline constexpr unsigned kMsbLengths = 16;              // rest_msb: prefix lengths 2..15 (15: and longer)
 inline constexpr unsigned kGammaLen = 64;                // unary prefix positions of an adaptive gamma code
 
@@ -184,6 +193,26 @@ inline unsigned rest_row(std::uint64_t s) {
   return r < kRestRows ? r : kRestRows - 1;
 }
 
+// spec §6.1: the context sum of the previous magnitudes a1 = a[k-1] ... a4 = a[k-4] (DC excluded). v2 looks
+// four back (v1: a1 + a2): 0.5 mm 2.028 -> 2.013 bits/coord on the dance files (bench/README.md).
+inline std::uint64_t context_sum(std::uint64_t a1, std::uint64_t a2, std::uint64_t a3, std::uint64_t a4) {
+  return a1 + (a2 + a3 + a4 + 1) / 2;
+}
+
+// spec §3.5.2 (version 12): a time-domain residual r as the unsigned value u its Rice code holds, 2r for r >= 0
+// and -2r - 1 for r < 0; and the bits of that code under context sum s (see rice_code, mocarc_dct_segment.cpp).
+inline std::uint64_t zigzag(std::int64_t r) {
+  return r >= 0 ? 2 * static_cast<std::uint64_t>(r) : 2 * (static_cast<std::uint64_t>(-(r + 1))) + 1;
+}
+inline unsigned rice_code_bits(std::uint64_t u, std::uint64_t s) {
+  const unsigned k = kTimeRiceK[rest_row(s)];
+  const std::uint64_t q = u >> k;
+  return q < kTimeEscapeZeros ? static_cast<unsigned>(q) + 1 + k
+                              : kTimeEscapeZeros + kTimeEscapeLengthBits + static_cast<unsigned>(std::bit_width(u)) - 1;
+}
+// spec §3.5.2: the bits of Q[0]'s Exp-Golomb code.
+inline unsigned first_value_bits(std::int64_t q0) { return 2 * static_cast<unsigned>(std::bit_width(zigzag(q0) + 1)) - 1; }
+
 // spec §6.1 (version 8): the tree's band group of coefficient k >= 1 of a transform of length N: with f =
 // floor(2048 k / N), k's frequency on the scale of a 2048-point block, min(7, bit length of floor(f / 3)): f = 0-2
 // -> 0, 3-5 -> 1, 6-11 -> 2, 12-23 -> 3, 24-47 -> 4, 48-95 -> 5, 96-191 -> 6, >= 192 -> 7 (two bands of §6.1 each
@@ -239,6 +268,7 @@ struct SegmentSymbols {
   bool dependent = false;                          // version 9: the coded values are dependently quantized (§3.3)
   std::size_t copy_of = kNoReference;              // version 10: a copy of this channel's segment (spec §3.4)
   bool time_domain = false;                        // version 11: coefficients holds the values Q[t] (spec §3.5)
+  bool rice = false;                               // version 12: a time-domain segment's body is Rice-coded (§3.5.2)
   std::vector<std::int64_t> coefficients;          // K coded values d (spec §3.1, §3.3)
   std::vector<std::pair<std::uint32_t, std::int64_t>> corrections;  // (frame in block, value), increasing frames
 };
@@ -255,8 +285,9 @@ void write_copy_segment(std::size_t source, std::vector<std::uint8_t>& out);
 inline std::int64_t time_residual(std::span<const std::int64_t> Q, std::size_t t) {
   return Q[t] - (2 * Q[t - 1] - Q[t >= 2 ? t - 2 : 0]);
 }
-// spec §3.5 (version 11): a time-domain segment of the values Q[0 .. n-1] (steps of 2 bound_seg), bound_shift s.
-void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, std::vector<std::uint8_t>& out);
+// spec §3.5: a time-domain segment of the values Q[0 .. n-1] (steps of 2 bound_seg), bound_shift s; its body
+// Rice-coded (spec §3.5.2, version 12) or range-coded (§3.5.1).
+void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, bool rice, std::vector<std::uint8_t>& out);
 // The encoder's binary decisions of `s` per model (index in the flat order of spec §5.2, the order of ModelsV8's
 // fields, version 8's): counts[i][b] += 1 for every decision b with model i. What the initial table is trained
 // from (bench/mocarc_train_init.cpp). counts must have sizeof(ModelsV8) / 2 entries.

@@ -153,12 +153,6 @@ std::optional<std::uint64_t> get_leb128(std::span<const std::uint8_t> bytes, std
 // spec §4 step 6: sign model of a correction d >= 1 frames after the previous one.
 inline unsigned sign_distance(std::uint64_t d) { return d >= 3 ? 2u : static_cast<unsigned>(d - 1); }
 
-// spec §6.1: the context sum of the previous magnitudes a1 = a[k-1] ... a4 = a[k-4] (DC excluded). v2 looks
-// four back (v1: a1 + a2): 0.5 mm 2.028 -> 2.013 bits/coord on the dance files (bench/README.md).
-inline std::uint64_t context_sum(std::uint64_t a1, std::uint64_t a2, std::uint64_t a3, std::uint64_t a4) {
-  return a1 + (a2 + a3 + a4 + 1) / 2;
-}
-
 constexpr std::uint64_t kMaxMagnitude = std::uint64_t{1} << 62;  // spec §4: |values| < 2^62
 
 std::uint64_t magnitude(std::int64_t v) {
@@ -302,25 +296,117 @@ MOCARC_CLONES void write_segment(const SegmentSymbols& s, std::size_t n, std::ve
   append_body(rc, out);
 }
 
-MOCARC_CLONES void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, std::vector<std::uint8_t>& out) {
-  // spec §3.5: the header byte, bound_shift unless it is 0.
-  out.push_back(static_cast<std::uint8_t>(kHeaderTimeDomain | (bound_shift != 0 ? kHeaderExplicitStep : 0)));
+namespace {
+
+// spec §3.5.2 (version 12): the residual r of the value u a Rice code holds (zigzag's inverse); |r| = (u + 1) / 2.
+inline std::int64_t unzigzag(std::uint64_t u) {
+  return static_cast<std::int64_t>(u >> 1) ^ -static_cast<std::int64_t>(u & 1);
+}
+
+// spec §3.5.2 (version 12): bits into a body from its first byte on, each byte's most significant bit first. Whole
+// 32-bit words go out into a buffer of this thread sized for the worst case (a body of n values takes at most
+// 11 n + 9 bytes), so that no call checks for room.
+class ForwardBitWriter {
+ public:
+  explicit ForwardBitWriter(std::size_t n_values) : buf_(buffer()) {
+    const std::size_t need = 11 * n_values + 16;
+    if (buf_.size() < need) buf_.resize(need);
+    p_ = buf_.data();
+  }
+  // The low n bits of v (v < 2^n), n <= 32: fewer than 32 bits are held between calls.
+  [[gnu::always_inline]] void put(std::uint64_t v, unsigned n) {
+    acc_ = (acc_ << n) | v;
+    held_ += n;
+    if (held_ >= 32) {
+      held_ -= 32;
+      std::uint32_t w = static_cast<std::uint32_t>(acc_ >> held_);
+      if constexpr (std::endian::native == std::endian::little) w = __builtin_bswap32(w);
+      std::memcpy(p_, &w, 4);
+      p_ += 4;
+    }
+  }
+  void put_long(std::uint64_t v, unsigned n) {  // n <= 64
+    if (n > 32) {
+      put(v >> 32, n - 32);
+      v &= 0xFFFFFFFFu;
+      n = 32;
+    }
+    put(v, n);
+  }
+  // The bytes written, the last one's unused bits 0, appended to out.
+  void finish(std::vector<std::uint8_t>& out) {
+    for (; held_ >= 8; held_ -= 8) *p_++ = static_cast<std::uint8_t>(acc_ >> (held_ - 8));
+    if (held_ != 0) *p_++ = static_cast<std::uint8_t>(acc_ << (8 - held_));
+    out.insert(out.end(), buf_.data(), p_);
+  }
+
+ private:
+  static std::vector<std::uint8_t>& buffer() {
+    thread_local std::vector<std::uint8_t> b;
+    return b;
+  }
+  std::vector<std::uint8_t>& buf_;
+  std::uint8_t* p_;
+  std::uint64_t acc_ = 0;
+  unsigned held_ = 0;
+};
+
+// spec §3.5.2 (version 12): the residual of context sum `sum` as its Rice code: with k = kTimeRiceK[row(sum)] and
+// q = u >> k, q zero bits, a one bit and u's low k bits when q < kTimeEscapeZeros; else kTimeEscapeZeros zero bits,
+// u's bit length L in 6 bits and u's L - 1 bits below its leading one.
+[[gnu::always_inline]] inline void rice_code(std::uint64_t u, std::uint64_t sum, ForwardBitWriter& w) {
+  const unsigned k = kTimeRiceK[rest_row(sum)];
+  const std::uint64_t q = u >> k;
+  if (q < kTimeEscapeZeros) [[likely]] {
+    w.put((std::uint64_t{1} << k) | (u & ((std::uint64_t{1} << k) - 1)), static_cast<unsigned>(q) + 1 + k);
+  } else {
+    const unsigned L = static_cast<unsigned>(std::bit_width(u));
+    w.put(L, kTimeEscapeZeros + kTimeEscapeLengthBits);
+    w.put_long(u - (std::uint64_t{1} << (L - 1)), L - 1);
+  }
+}
+
+}  // namespace
+
+MOCARC_CLONES void write_time_segment(unsigned bound_shift, std::span<const std::int64_t> Q, bool rice,
+                                      std::vector<std::uint8_t>& out) {
+  // spec §3.5: the header byte (bit 5: a Rice-coded body), bound_shift unless it is 0.
+  out.push_back(static_cast<std::uint8_t>(kHeaderTimeDomain | (rice ? kHeaderRice : 0) |
+                                          (bound_shift != 0 ? kHeaderExplicitStep : 0)));
   if (bound_shift != 0) out.push_back(static_cast<std::uint8_t>(bound_shift));
-  ModelsV8 m;
-  m.reset();
-  RangeEncoder rc;
-  put_dc(rc, m, Q.empty() ? 0 : Q[0]);
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
+  if (!rice) {  // spec §3.5.1
+    ModelsV8 m;
+    m.reset();
+    RangeEncoder rc;
+    put_dc(rc, m, Q.empty() ? 0 : Q[0]);
+    for (std::size_t t = 1; t < Q.size(); ++t) {
+      const std::int64_t r = time_residual(Q, t);
+      const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
+      put_tree_value(rc, m, tree_context(kTreeBandGroups - 1, sum), sum, r);
+      prev4 = prev3;
+      prev3 = prev2;
+      prev2 = prev1;
+      prev1 = std::min<std::uint64_t>(magnitude(r), 1u << 20);
+    }
+    append_body(rc, out);
+    return;
+  }
+  ForwardBitWriter w(Q.size());  // spec §3.5.2
+  const std::uint64_t v0 = zigzag(Q.empty() ? 0 : Q[0]) + 1;
+  const unsigned z = static_cast<unsigned>(std::bit_width(v0)) - 1;
+  w.put(0, z / 2);
+  w.put(0, z - z / 2);
+  w.put_long(v0, z + 1);
   for (std::size_t t = 1; t < Q.size(); ++t) {
     const std::int64_t r = time_residual(Q, t);
-    const std::uint64_t sum = context_sum(prev1, prev2, prev3, prev4);
-    put_tree_value(rc, m, tree_context(kTreeBandGroups - 1, sum), sum, r);
+    rice_code(zigzag(r), context_sum(prev1, prev2, prev3, prev4), w);
     prev4 = prev3;
     prev3 = prev2;
     prev2 = prev1;
     prev1 = std::min<std::uint64_t>(magnitude(r), 1u << 20);
   }
-  append_body(rc, out);
+  w.finish(out);
 }
 
 void write_copy_segment(std::size_t source, std::vector<std::uint8_t>& out) {
@@ -416,7 +502,7 @@ template <class Decoder>
   return true;
 }
 
-// spec §3.5 (version 11): a time-domain body: Q[0] as the DC of §4 step 2, then r[t] for t = 1 .. n-1 as tree
+// spec §3.5.1 (versions 11 and 12): a range-coded time-domain body: Q[0] as the DC of §4 step 2, then r[t] for t = 1 .. n-1 as tree
 // values of band group 7 whose context sums are over the previous |r|; s.coefficients gets Q[t] = 2 Q[t-1] - Q[t-2]
 // + r[t] (Q[-1] = Q[0]), |Q| < 2^62. Its end as §4 step 7.
 template <class Decoder>
@@ -447,6 +533,98 @@ MOCARC_CLONES Status read_time_body(Decoder rc, std::size_t n, SegmentSymbols& s
     prev1 = std::min<std::uint64_t>(a, 1u << 20);
   }
   if (!rc.finished_cleanly()) return verification_error("mocarc-dct segment is damaged (range coder did not end cleanly)");
+  return {};
+}
+
+// spec §3.5.2 (version 12): a body's bits from its first byte on, each byte's most significant bit first; bits past
+// its end read as 0 (the end test of read_time_rice finds a body read past its end).
+class ForwardBitReader {
+ public:
+  explicit ForwardBitReader(std::span<const std::uint8_t> body) : data_(body.data()), size_(body.size()) {}
+  // The 64 bits from the current position on; at least the first 57 are the body's (or the zeros past it).
+  [[gnu::always_inline]] std::uint64_t peek() const {
+    const std::size_t p = pos_ >> 3;
+    std::uint64_t v = 0;
+    if (p + 8 <= size_) [[likely]] {
+      std::memcpy(&v, data_ + p, 8);
+      if constexpr (std::endian::native == std::endian::little) v = __builtin_bswap64(v);
+    } else {
+      for (std::size_t i = 0; i < 8; ++i) v = (v << 8) | (p + i < size_ ? data_[p + i] : 0u);
+    }
+    return v << (pos_ & 7);
+  }
+  [[gnu::always_inline]] void skip(unsigned n) { pos_ += n; }
+  // The next n <= 57 bits as a number.
+  [[gnu::always_inline]] std::uint64_t bits(unsigned n) {
+    const std::uint64_t v = n == 0 ? 0 : peek() >> (64 - n);
+    pos_ += n;
+    return v;
+  }
+  std::uint64_t long_bits(unsigned n) {  // n <= 64
+    if (n <= 32) return bits(n);
+    const std::uint64_t hi = bits(n - 32);
+    return (hi << 32) | bits(32);
+  }
+  std::uint64_t position() const { return pos_; }
+  std::size_t size() const { return size_; }
+  std::uint8_t byte(std::size_t i) const { return data_[i]; }
+
+ private:
+  const std::uint8_t* data_;
+  std::size_t size_;
+  std::uint64_t pos_ = 0;  // bits read
+};
+
+// spec §3.5.2 (version 12): the Rice-coded body of a time-domain segment: Q[0] in Exp-Golomb, then n - 1 Rice-coded residuals;
+// s.coefficients gets Q[t] = 2 Q[t-1] - Q[t-2] + r[t] (Q[-1] = Q[0]), |Q| < 2^62. The body ends in the byte of its
+// last bit, whose bits after it are 0. No adaptive decision and one data-dependent branch, on the rare escape:
+// 6.4 ns per sample against the range-coded version 11's 19.8 (bench/README.md, twenty-third session).
+MOCARC_CLONES Status read_time_rice(std::span<const std::uint8_t> body, std::size_t n, SegmentSymbols& s) {
+  ForwardBitReader br(body);
+  unsigned z = 0;  // Q[0]: z zero bits, then the z + 1 bits of zigzag(Q[0]) + 1
+  while (z < 64 && br.bits(1) == 0) ++z;
+  if (z >= 63) return verification_error("mocarc-dct segment: first value out of range");
+  const std::uint64_t u0 = ((std::uint64_t{1} << z) | br.long_bits(z)) - 1;
+  const std::int64_t q0 = unzigzag(u0);
+  if (magnitude(q0) >= kMaxMagnitude) return verification_error("mocarc-dct segment: first value out of range");
+  s.coefficients.resize(n);
+  if (n > 0) s.coefficients[0] = q0;
+  std::int64_t* out = s.coefficients.data();
+  std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
+  std::int64_t back1 = q0, back2 = q0;  // Q[t-1], Q[t-2]
+  for (std::size_t t = 1; t < n; ++t) {
+    const unsigned k = kTimeRiceK[rest_row(context_sum(prev1, prev2, prev3, prev4))];
+    const std::uint64_t w = br.peek();
+    const unsigned q = static_cast<unsigned>(std::countl_zero(w));  // 64 for w = 0
+    std::uint64_t u = 0;
+    if (q < kTimeEscapeZeros) [[likely]] {
+      u = (std::uint64_t{q} << k) | ((w << q << 1) >> 1 >> (63 - k));  // q + 1 + k <= 32 bits of the 57
+      br.skip(q + 1 + k);
+    } else {
+      br.skip(kTimeEscapeZeros);
+      const unsigned L = static_cast<unsigned>(br.bits(kTimeEscapeLengthBits));
+      if (L == 0) return verification_error("mocarc-dct segment: value out of range");
+      u = (std::uint64_t{1} << (L - 1)) | br.long_bits(L - 1);
+      if ((u >> k) < kTimeEscapeZeros) return verification_error("mocarc-dct segment: an escape of a short value");
+    }
+    const std::int64_t r = unzigzag(u);
+    std::int64_t Q = 0;  // |2 back1| < 2^63; the sums may not fit, which is damaged too
+    if (__builtin_sub_overflow(2 * back1, back2, &Q) || __builtin_add_overflow(Q, r, &Q) ||
+        magnitude(Q) >= kMaxMagnitude) [[unlikely]]
+      return verification_error("mocarc-dct segment: value out of range");
+    back2 = back1;
+    back1 = Q;
+    out[t] = Q;
+    prev4 = prev3;
+    prev3 = prev2;
+    prev2 = prev1;
+    prev1 = std::min<std::uint64_t>((u >> 1) + (u & 1), 1u << 20);  // |r|
+  }
+  const std::uint64_t used = br.position();
+  if (used > 8 * std::uint64_t{br.size()}) return verification_error("mocarc-dct segment is truncated (values)");
+  if ((used + 7) / 8 != br.size()) return verification_error("mocarc-dct segment has trailing bytes");
+  if (used % 8 != 0 && static_cast<std::uint8_t>(br.byte(br.size() - 1) << (used % 8)) != 0)
+    return verification_error("mocarc-dct segment: the last byte's padding bits are not 0");
   return {};
 }
 
@@ -544,22 +722,11 @@ namespace {
 Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, std::int64_t version, std::size_t& pos) {
   const std::uint8_t h = bytes[0];
   s.copy_of = kNoReference;
-  s.time_domain = false;
-  if (version >= 10 && (h & kCopySegment) != 0) {
-    // spec §3.4: the header byte alone, then the source channel (LEB128), which ends the segment.
-    if (h != kCopySegment) return verification_error("mocarc-dct segment: a copy's header byte has other bits set");
-    pos = 1;
-    std::string what;
-    const std::optional<std::uint64_t> r = get_leb128(bytes, pos, what);
-    if (!r) return verification_error("mocarc-dct segment: copied channel " + what);
-    if (pos != bytes.size()) return verification_error("mocarc-dct copy segment has trailing bytes");
-    s.copy_of = static_cast<std::size_t>(*r);
-    s.reference = s.reference2 = kNoReference;
-    return {};
-  }
+  s.time_domain = s.rice = false;
   if (version >= 11 && (h & kHeaderTimeDomain) != 0) {
-    // spec §3.5: bit 7 and its bound_shift byte, then the body.
-    if ((h & ~(kHeaderTimeDomain | kHeaderExplicitStep)) != 0)
+    // spec §3.5: bit 7 and its bound_shift byte, then the body; bit 5 (version 12): a Rice-coded body.
+    const std::uint8_t allowed = kHeaderTimeDomain | kHeaderExplicitStep | (version >= 12 ? kHeaderRice : 0);
+    if ((h & ~allowed) != 0)
       return verification_error("mocarc-dct segment: a time-domain header byte has other bits set");
     pos = 1;
     s.bound_shift = 0;
@@ -570,11 +737,24 @@ Status read_header_v6(std::span<const std::uint8_t> bytes, SegmentSymbols& s, st
       pos = 2;
     }
     s.time_domain = true;
+    s.rice = (h & kHeaderRice) != 0;
     s.half_steps = s.dependent = false;
     s.reference = s.reference2 = kNoReference;
     s.weight = kWeightOne;
     s.weight2 = 0;
     if (pos >= bytes.size()) return verification_error("mocarc-dct segment has no body");
+    return {};
+  }
+  if (version >= 10 && (h & kCopySegment) != 0) {
+    // spec §3.4: the header byte alone, then the source channel (LEB128), which ends the segment.
+    if (h != kCopySegment) return verification_error("mocarc-dct segment: a copy's header byte has other bits set");
+    pos = 1;
+    std::string what;
+    const std::optional<std::uint64_t> r = get_leb128(bytes, pos, what);
+    if (!r) return verification_error("mocarc-dct segment: copied channel " + what);
+    if (pos != bytes.size()) return verification_error("mocarc-dct copy segment has trailing bytes");
+    s.copy_of = static_cast<std::size_t>(*r);
+    s.reference = s.reference2 = kNoReference;
     return {};
   }
   const std::uint8_t reserved = version >= 11 ? 0
@@ -649,6 +829,7 @@ Status read_segment_v6(std::span<const std::uint8_t> bytes, std::size_t n, Segme
   if (s.copy_of != kNoReference) return {};  // spec §3.4: no body; resolve_segment takes the copied segment's
   const std::span<const std::uint8_t> body = bytes.subspan(pos);
   if (s.time_domain) {
+    if (s.rice) return read_time_rice(body, n, s);
     ModelsV8 m;
     m.reset();
     return read_time_body(RangeDecoder(body.data(), body.size(), BackwardRawBitReader(body.data(), body.size())), n, s, m);
@@ -671,7 +852,7 @@ Status read_all_gap(std::span<const std::uint8_t> bytes, bool& all_gap) {
 
 Status read_segment_references(std::span<const std::uint8_t> bytes, SegmentSymbols& s, bool& all_gap, std::int64_t version) {
   s.reference = s.reference2 = s.copy_of = kNoReference;
-  s.time_domain = false;
+  s.time_domain = s.rice = false;
   MOCARC_TRY(read_all_gap(bytes, all_gap));
   if (all_gap || version < 7) return {};  // no correction models from the references: read_segment alone decodes them
   std::size_t pos = 0;
@@ -687,7 +868,7 @@ Status read_segment(std::span<const std::uint8_t> bytes, std::size_t n, SegmentS
   s.half_steps = false;  // versions before 9 (read_header_v6 sets both for version 9)
   s.dependent = false;
   s.copy_of = kNoReference;
-  s.time_domain = false;
+  s.time_domain = s.rice = false;
   MOCARC_TRY(read_all_gap(bytes, all_gap));
   if (all_gap) return {};
   if (version >= 6) return read_segment_v6(bytes, n, s, version, init, final_models);
