@@ -535,7 +535,7 @@ TEST(MocarcDct, EncoderBytesArePinned) {
   auto rec = read_recording((std::filesystem::path(MOCARC_SOURCE_DIR) / "samples" / "cmu_85_02_dance.c3d").string());
   ASSERT_TRUE(rec.ok()) << rec.error().message;
   const ChannelSet cs = channels_from_recording(*rec);
-  const std::pair<double, const char*> pins[] = {{0.1, "e3a140187be395c9843827515b07d6e9e84fcb8559aead1301759ae28b4c0c4a"},
+  const std::pair<double, const char*> pins[] = {{0.1, "62128dfa4cb49f077c5ca9739bf4ea3c741a51dcd8ce78f3bd17e02b86470342"},
                                                 {0.5, "1cae95e92cf11d97f691621f97da81772310d3b73b6556e471268a9f010ae740"},
                                                 {1.0, "47d69e174ee9af20c10a9c17cd62474d5d24c02f45044e3dfddc974506c0e8d4"}};
   for (const auto& [bound, pin] : pins) {

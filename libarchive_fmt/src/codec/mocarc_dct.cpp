@@ -782,12 +782,16 @@ unsigned time_direct_bits(std::uint64_t a, unsigned L) {
 }
 
 // spec §3.5: what a time-domain segment of Q costs: its Rice-coded body's bits (§3.5.2, exact) and an estimate of
-// its range-coded one's (§3.5.1), in one pass. The estimate is the entropy of the tree symbols' histogram (what a
-// coder without contexts reaches once adapted) plus the direct bits; it is 4 % above the bodies it gives (median,
-// 0.1 mm). Four histograms, one per t % 4, so that consecutive samples of the same symbol do not wait on each
-// other's increment; integer sums, the same values as one histogram of doubles. The symbol and direct bits of a
-// magnitude below 64 come from a table (tree_symbol's compares on small magnitudes were mispredicted branches:
-// encode at 0.1 mm 89.2 -> 95.6 MB/s, twenty-second session).
+// its range-coded one's (§3.5.1), in one pass. The estimate is what adaptive models of the tree symbols reach in
+// 14 groups of context rows (rows 2g and 2g + 1): each group's entropy, plus half a log2 of its count for each
+// symbol it holds beyond the first (what an adaptive model pays to learn it), plus the direct bits. On the nine
+// dance files' time-domain segments at 0.1 mm the range-coded bodies are 0.988 / 1.002 / 1.016 of it (10th, 50th,
+// 90th percentiles), where one histogram for all rows was 0.910 / 0.976 / 1.018, and 0.70 to 0.85 on recordings
+// whose noise level changes within a segment (ezc3d/BTS.c3d), which then went Rice-coded at +22 % (bench/README.md,
+// twenty-third session). Four copies of the histograms, one per t % 4, so that consecutive samples of the same
+// symbol do not wait on each other's increment. The symbol and direct bits of a magnitude below 64 come from a
+// table (tree_symbol's compares on small magnitudes were mispredicted branches: encode at 0.1 mm 89.2 -> 95.6 MB/s,
+// twenty-second session).
 struct TimeCost {
   double rice = std::numeric_limits<double>::infinity();
   double range = std::numeric_limits<double>::infinity();
@@ -796,6 +800,7 @@ struct TimeCost {
   bool use_rice() const { return rice <= kRiceOverRange * range; }
   double bits() const { return use_rice() ? rice : range; }
 };
+constexpr unsigned kTimeCostGroups = kRestRows / 2;
 MOCARC_CLONES TimeCost time_cost(std::span<const std::int64_t> Q) {
   static const auto small = [] {
     std::array<std::pair<std::uint8_t, std::uint8_t>, 64> t{};
@@ -806,32 +811,50 @@ MOCARC_CLONES TimeCost time_cost(std::span<const std::int64_t> Q) {
     }
     return t;
   }();
+  // c log2 c for the counts of a 2048-frame block and below (more: computed).
+  static const auto clog = [] {
+    std::vector<double> t(kDefaultBlockFrames + 1, 0.0);
+    for (std::size_t c = 1; c < t.size(); ++c) t[c] = static_cast<double>(c) * std::log2(static_cast<double>(c));
+    return t;
+  }();
+  const auto c_log_c = [&](std::uint32_t c) {
+    return c < clog.size() ? clog[c] : static_cast<double>(c) * std::log2(static_cast<double>(c));
+  };
   if (Q.empty()) return {};
-  std::array<std::array<std::uint32_t, 16>, 4> count{};
+  std::array<std::array<std::array<std::uint32_t, 16>, kTimeCostGroups>, 4> count{};
   std::uint64_t direct = 0, rice = first_value_bits(Q[0]);
   std::uint64_t prev1 = 0, prev2 = 0, prev3 = 0, prev4 = 0;
   for (std::size_t t = 1; t < Q.size(); ++t) {
     const std::int64_t r = time_residual(Q, t);
     const std::uint64_t a = magnitude(r);
-    rice += rice_code_bits(zigzag(r), context_sum(prev1, prev2, prev3, prev4));
+    const unsigned row = rest_row(context_sum(prev1, prev2, prev3, prev4));
+    rice += rice_code_bits(zigzag(r), row);
     prev4 = prev3;
     prev3 = prev2;
     prev2 = prev1;
     prev1 = std::min<std::uint64_t>(a, 1u << 20);
+    std::array<std::uint32_t, 16>& h = count[t & 3][row >> 1];
     if (a < small.size()) [[likely]] {
-      ++count[t & 3][small[a].first];
+      ++h[small[a].first];
       direct += small[a].second;
     } else {
       unsigned L = 0;
-      ++count[t & 3][tree_symbol(a, L)];
+      ++h[tree_symbol(a, L)];
       direct += time_direct_bits(a, L);
     }
   }
-  const double total = static_cast<double>(Q.size() - 1);
   double bits = static_cast<double>(direct);
-  for (std::size_t S = 0; S < 16; ++S) {
-    const double c = static_cast<double>(count[0][S] + count[1][S] + count[2][S] + count[3][S]);
-    if (c > 0) bits += c * std::log2(total / c);
+  for (unsigned g = 0; g < kTimeCostGroups; ++g) {
+    std::uint32_t total = 0, symbols = 0;
+    double sum = 0;
+    for (std::size_t S = 0; S < 16; ++S) {
+      const std::uint32_t c = count[0][g][S] + count[1][g][S] + count[2][g][S] + count[3][g][S];
+      if (c == 0) continue;
+      total += c;
+      ++symbols;
+      sum += c_log_c(c);
+    }
+    if (symbols > 1) bits += c_log_c(total) - sum + 0.5 * (symbols - 1) * std::log2(static_cast<double>(total));
   }
   return {static_cast<double>(rice), bits};
 }

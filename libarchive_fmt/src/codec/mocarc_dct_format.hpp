@@ -200,12 +200,12 @@ inline std::uint64_t context_sum(std::uint64_t a1, std::uint64_t a2, std::uint64
 }
 
 // spec §3.5.2 (version 12): a time-domain residual r as the unsigned value u its Rice code holds, 2r for r >= 0
-// and -2r - 1 for r < 0; and the bits of that code under context sum s (see rice_code, mocarc_dct_segment.cpp).
+// and -2r - 1 for r < 0; and the bits of that code in the row of its context sum (see rice_code, mocarc_dct_segment.cpp).
 inline std::uint64_t zigzag(std::int64_t r) {
   return r >= 0 ? 2 * static_cast<std::uint64_t>(r) : 2 * (static_cast<std::uint64_t>(-(r + 1))) + 1;
 }
-inline unsigned rice_code_bits(std::uint64_t u, std::uint64_t s) {
-  const unsigned k = kTimeRiceK[rest_row(s)];
+inline unsigned rice_code_bits(std::uint64_t u, unsigned row) {
+  const unsigned k = kTimeRiceK[row];
   const std::uint64_t q = u >> k;
   return q < kTimeEscapeZeros ? static_cast<unsigned>(q) + 1 + k
                               : kTimeEscapeZeros + kTimeEscapeLengthBits + static_cast<unsigned>(std::bit_width(u)) - 1;
