@@ -1695,6 +1695,10 @@ class MocarcDct final : public Scheme {
     if (!values && !time_values(x, valid, bound, own)) return false;
     const std::vector<std::int64_t>& Q = values ? *values : own;
     const TimeCost tc = cost ? *cost : time_cost(Q);
+    // Not written when it cannot be smaller: the Rice bits are exact, the range-coded estimate within 2 %.
+    const double header = plans[c].bound_shift != 0 ? 2 : 1;
+    if (only_if_smaller && (tc.use_rice() ? std::ceil(tc.rice / 8) : 0.97 * tc.range / 8) + header >= static_cast<double>(seg.size()))
+      return false;
     alt.clear();
     write_time_segment(plans[c].bound_shift, Q, tc.use_rice(), alt);
     if (only_if_smaller && alt.size() >= seg.size()) return false;
