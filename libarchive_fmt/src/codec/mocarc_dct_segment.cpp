@@ -303,41 +303,40 @@ inline std::int64_t unzigzag(std::uint64_t u) {
   return static_cast<std::int64_t>(u >> 1) ^ -static_cast<std::int64_t>(u & 1);
 }
 
-// spec §3.5.2 (version 12): bits into a body from its first byte on, each byte's most significant bit first. Whole
-// 32-bit words go out into a buffer of this thread sized for the worst case (a body of n values takes at most
-// 11 n + 9 bytes), so that no call checks for room.
+// spec §3.5.2 (version 12): bits into a body from its first byte on, each byte's most significant bit first. The
+// bits not yet whole bytes sit at the top of a 64-bit word, which every put stores whole (8 bytes, big-endian)
+// before moving on by the bytes it completed: no branch on the data. The bytes go to a buffer of this thread
+// sized for the worst case (a body of n values takes at most 11 n + 16 bytes, and a put writes 8 bytes ahead).
 class ForwardBitWriter {
  public:
   explicit ForwardBitWriter(std::size_t n_values) : buf_(buffer()) {
-    const std::size_t need = 11 * n_values + 16;
+    const std::size_t need = 11 * n_values + 32;
     if (buf_.size() < need) buf_.resize(need);
     p_ = buf_.data();
   }
-  // The low n bits of v (v < 2^n), n <= 32: fewer than 32 bits are held between calls.
+  // The low n bits of v (v < 2^n), 1 <= n <= 56: fewer than 8 bits are held between calls.
   [[gnu::always_inline]] void put(std::uint64_t v, unsigned n) {
-    acc_ = (acc_ << n) | v;
+    acc_ |= v << (64 - held_ - n);
     held_ += n;
-    if (held_ >= 32) {
-      held_ -= 32;
-      std::uint32_t w = static_cast<std::uint32_t>(acc_ >> held_);
-      if constexpr (std::endian::native == std::endian::little) w = __builtin_bswap32(w);
-      std::memcpy(p_, &w, 4);
-      p_ += 4;
-    }
+    std::uint64_t w = acc_;
+    if constexpr (std::endian::native == std::endian::little) w = __builtin_bswap64(w);
+    std::memcpy(p_, &w, 8);
+    p_ += held_ >> 3;
+    acc_ <<= held_ & ~7u;
+    held_ &= 7;
   }
-  void put_long(std::uint64_t v, unsigned n) {  // n <= 64
+  void put_long(std::uint64_t v, unsigned n) {  // n <= 128, v < 2^min(n, 64)
+    for (; n > 64; n -= 32) put(0, 32);
     if (n > 32) {
       put(v >> 32, n - 32);
       v &= 0xFFFFFFFFu;
       n = 32;
     }
-    put(v, n);
+    if (n > 0) put(v, n);
   }
-  // The bytes written, the last one's unused bits 0, appended to out.
+  // The bytes written (the last one's unused bits 0: put stored them as 0), appended to out.
   void finish(std::vector<std::uint8_t>& out) {
-    for (; held_ >= 8; held_ -= 8) *p_++ = static_cast<std::uint8_t>(acc_ >> (held_ - 8));
-    if (held_ != 0) *p_++ = static_cast<std::uint8_t>(acc_ << (8 - held_));
-    out.insert(out.end(), buf_.data(), p_);
+    out.insert(out.end(), buf_.data(), p_ + (held_ != 0 ? 1 : 0));
   }
 
  private:
@@ -394,10 +393,7 @@ MOCARC_CLONES void write_time_segment(unsigned bound_shift, std::span<const std:
   }
   ForwardBitWriter w(Q.size());  // spec §3.5.2
   const std::uint64_t v0 = zigzag(Q.empty() ? 0 : Q[0]) + 1;
-  const unsigned z = static_cast<unsigned>(std::bit_width(v0)) - 1;
-  w.put(0, z / 2);
-  w.put(0, z - z / 2);
-  w.put_long(v0, z + 1);
+  w.put_long(v0, 2 * static_cast<unsigned>(std::bit_width(v0)) - 1);  // z zeros, then v0's z + 1 bits
   for (std::size_t t = 1; t < Q.size(); ++t) {
     const std::int64_t r = time_residual(Q, t);
     rice_code(zigzag(r), context_sum(prev1, prev2, prev3, prev4), w);
