@@ -323,12 +323,14 @@ constexpr double kUnreferencedBits = 8.0;
 // 1105670 / 548274 / 374332, encode at 0.1 mm 69 -> 92 MB/s (bench/README.md, twenty-second session).
 constexpr double kTimeFirstBits = 5.0;
 // spec §3.5: a time-domain segment is Rice-coded (§3.5.2), 3 times faster to decode, unless its Rice bits pass
-// kRiceOverRange times the estimate of its range-coded body (§3.5.1). On the nine dance files' time-domain segments
-// at 0.1 mm (1145), the Rice bodies are 0.992 of the estimate and the range-coded ones 0.976 (medians); with 1.00 /
-// 1.02 / 1.04 / 1.06 / 1.08, 62 / 85 / 97 / 99.7 / 99.9 % of their samples are Rice-coded, their bytes +0.9 / +1.2
-// / +1.4 / +1.4 / +1.4 % over range-coding them all. btkdata/Gait.trc's unlabelled trajectories, mostly zero
-// residuals, would take 1.9 times the bytes Rice-coded at 0.5 mm; 1.05 codes 5 % of their samples so (+2.5 %).
-// Choosing by the actual bodies (writing both) measured no better (bench/README.md, twenty-third session).
+// kRiceOverRange times the estimate of its range-coded body (§3.5.1, time_cost). By the actual bodies of the nine
+// dance files' time-domain segments at 0.1 mm, the Rice body is 1.015 times the range-coded one (median; 1.043 at
+// 0.5 mm), and Rice unless the range-coded body is smaller by more than 2 / 3 / 5 / 8 % Rice-codes 74 / 90 / 98 /
+// 100 % of their samples at +0.7 / +1.1 / +1.4 / +1.45 % bytes; btkdata/Gait.trc's unlabelled trajectories, mostly
+// zero residuals, take 1.9 times the bytes Rice-coded at 0.5 mm and stay range-coded. With 1.05, 98.1 % of the
+// time-domain samples at 0.1 mm are Rice-coded. The first build wrote both bodies when the Rice bits passed the
+// estimate and kept the smaller (by 5 %): 0.05 % fewer bytes at 0.1 mm, encode 88.9 MB/s, where choosing by the
+// estimate alone (with the costs in one pass and a faster writer) gives 101-103 (bench/README.md, twenty-third session).
 constexpr double kRiceOverRange = 1.05;
 constexpr double kTimeFirst = 0.75;
 constexpr double kDctSpentRatio = 0.62;
