@@ -797,6 +797,7 @@ unsigned time_direct_bits(std::uint64_t a, unsigned L) {
 struct TimeCost {
   double rice = std::numeric_limits<double>::infinity();
   double range = std::numeric_limits<double>::infinity();
+  std::size_t nonzero = 0;  // of Q[0] and the residuals (tree symbol 0 is a zero residual)
   // Which body the encoder writes: the Rice-coded one, 3 times faster to decode, unless its bits pass
   // kRiceOverRange times the range-coded estimate; and the bits of that one.
   bool use_rice() const { return rice <= kRiceOverRange * range; }
@@ -846,7 +847,9 @@ MOCARC_CLONES TimeCost time_cost(std::span<const std::int64_t> Q) {
     }
   }
   double bits = static_cast<double>(direct);
+  std::size_t zeros = 0;
   for (unsigned g = 0; g < kTimeCostGroups; ++g) {
+    zeros += count[0][g][0] + count[1][g][0] + count[2][g][0] + count[3][g][0];
     std::uint32_t total = 0, symbols = 0;
     double sum = 0;
     for (std::size_t S = 0; S < 16; ++S) {
@@ -858,7 +861,7 @@ MOCARC_CLONES TimeCost time_cost(std::span<const std::int64_t> Q) {
     }
     if (symbols > 1) bits += c_log_c(total) - sum + 0.5 * (symbols - 1) * std::log2(static_cast<double>(total));
   }
-  return {static_cast<double>(rice), bits};
+  return {static_cast<double>(rice), bits, (Q[0] != 0 ? 1 : 0) + (Q.size() - 1 - zeros)};
 }
 
 struct ChannelPlan {
@@ -1706,9 +1709,7 @@ class MocarcDct final : public Scheme {
     if (only_if_smaller && alt.size() >= seg.size()) return false;
     seg.assign(alt.begin(), alt.end());
     // The study's "coefficients kept": here the non-zero values the segment stores, Q[0] and the residuals.
-    std::size_t stored = Q[0] != 0 ? 1 : 0;
-    for (std::size_t t = 1; t < n; ++t) stored += time_residual(Q, t) != 0 ? 1 : 0;
-    kept[c * L.n_blocks + b] = stored;
+    kept[c * L.n_blocks + b] = tc.nonzero;
     // What the decoder makes of it: its own reconstruct().
     thread_local SegmentSymbols ts;
     thread_local std::vector<double> rec;
