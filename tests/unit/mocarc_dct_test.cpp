@@ -763,6 +763,30 @@ TEST(MocarcDct, TimeDomainSegments) {
     other.push_back(0);
     EXPECT_FALSE(read_segment(other, 5, s, all_gap).ok());
   }
+  // The encoder's count of a Rice body's bits (first_value_bits, rice_code_bits: what it chooses the body by) is
+  // the body written, escapes included.
+  auto rice_bits = [](const std::vector<std::int64_t>& Q) {
+    std::uint64_t bits = first_value_bits(Q[0]), p1 = 0, p2 = 0, p3 = 0, p4 = 0;
+    for (std::size_t t = 1; t < Q.size(); ++t) {
+      const std::int64_t r = time_residual(Q, t);
+      bits += rice_code_bits(zigzag(r), rest_row(context_sum(p1, p2, p3, p4)));
+      p4 = p3;
+      p3 = p2;
+      p2 = p1;
+      p1 = std::min<std::uint64_t>(r < 0 ? static_cast<std::uint64_t>(-(r + 1)) + 1 : static_cast<std::uint64_t>(r), 1u << 20);
+    }
+    return bits;
+  };
+  for (const std::vector<std::int64_t>& Q :
+       {std::vector<std::int64_t>{-5, big, 2 * big, 2 * big - 7}, std::vector<std::int64_t>{0}, std::vector<std::int64_t>{1, 2, 3, 40, 5},
+        std::vector<std::int64_t>{-big, 7, 7, 8, 6, 100000, 9, 9, 10, 11}}) {
+    std::vector<std::uint8_t> bytes;
+    write_time_segment(0, Q, true, bytes);
+    EXPECT_EQ((rice_bits(Q) + 7) / 8, bytes.size() - 1) << Q.size() << " values";
+    const Status st = read_segment(bytes, Q.size(), s, all_gap);
+    ASSERT_TRUE(st.ok()) << Q.size() << " values: " << st.error().message;
+    EXPECT_EQ(s.coefficients, Q);
+  }
   // spec §3.5.2's bits, by hand. Q = {2, 3, 3}: Q[0] = 2, zz 4, 5 = 101 after two zeros: 00101; r[1] = 1, zz 2,
   // k = 0: 001; r[2] = -1, zz 1, s = 1, k = 0: 01. 00101001 01(000000): 0x29 0x40.
   const std::vector<std::uint8_t> hand = {0x60, 0x29, 0x40};

@@ -316,7 +316,7 @@ constexpr double kUnreferencedBits = 8.0;
 // encode_block, time-first segments (spec §3.5): a draft above kTimeFirstBits per valid sample gets its time-domain
 // bits (time_cost: the Rice-coded body's, exact, or the range-coded body's estimate). One whose bits are below
 // kTimeFirst of its DCT estimate (direct.bits less its reference's gain) skips the DCT's search and write, unless
-// a segment that stays in the DCT names it. It is then kept in the time domain if its estimate is below the DCT
+// a segment that stays in the DCT names it. It is then kept in the time domain if its bits are below the DCT
 // estimate times what the block's DCT segments of the axis took of theirs (that ratio: median 0.62 at 0.1 mm on
 // the nine dance files, 0.56 at 0.5 mm; kDctSpentRatio when fewer than kDctRatioSegments were measured), else coded
 // in the DCT after the others. Nine dance files at 0.1 / 0.5 / 1.0 mm, codec bytes 1146840 / 549209 / 374599 ->
@@ -1683,13 +1683,12 @@ class MocarcDct final : public Scheme {
                 std::span<double> out) const override;
 
  private:
-  // spec §3.5: codes channel c's segment of block b in the time domain (its values, if given, are time_values'),
-  // and keeps it if only_if_smaller is false or it is smaller than the segment there; then its kept count, decoded
-  // samples and stats. False if not kept.
+  // spec §3.5: codes channel c's segment of block b in the time domain (with the draft's values and cost when it
+  // counted them, draft_segment), and keeps it if only_if_smaller is false or it is smaller than the segment there;
+  // then its kept count, decoded samples and stats. False if not kept.
   static bool code_time_domain(const ChannelSet& cs, std::size_t b, unsigned axis, const EncodedLayout& L, double base_bound,
                                std::span<const ChannelPlan> plans, std::size_t c, EncodedSet& set, std::vector<std::size_t>& kept,
-                               std::vector<SegmentStats>& stats, const std::vector<std::int64_t>* values,
-                               const TimeCost* cost, bool only_if_smaller) {
+                               std::vector<SegmentStats>& stats, const SegmentDraft& draft, bool only_if_smaller) {
     const std::size_t f0 = b * L.block_frames, n = std::min(cs.n_frames, f0 + L.block_frames) - f0;
     const std::span<const double> x(cs.x.data() + c * cs.n_frames + f0, n);
     const std::span<const std::uint8_t> valid(cs.valid.data() + c * cs.n_frames + f0, n);
@@ -1697,10 +1696,12 @@ class MocarcDct final : public Scheme {
     const double bound = segment_bound(base_bound, plans[c].bound_shift);
     thread_local std::vector<std::int64_t> own;
     thread_local std::vector<std::uint8_t> alt;
-    if (!values && !time_values(x, valid, bound, own)) return false;
-    const std::vector<std::int64_t>& Q = values ? *values : own;
-    const TimeCost tc = cost ? *cost : time_cost(Q);
-    // Not written when it cannot be smaller: the Rice bits are exact, the range-coded estimate within 2 %.
+    const bool counted = std::isfinite(draft.time.rice);
+    if (!counted && !time_values(x, valid, bound, own)) return false;
+    const std::vector<std::int64_t>& Q = counted ? draft.time_q : own;
+    const TimeCost tc = counted ? draft.time : time_cost(Q);
+    // Not written when it cannot be smaller: the Rice bits are exact; the range-coded estimate, less 3 %, is within
+    // about 2 % of its body (time_cost).
     const double header = plans[c].bound_shift != 0 ? 2 : 1;
     if (only_if_smaller && (tc.use_rice() ? std::ceil(tc.rice / 8) : 0.97 * tc.range / 8) + header >= static_cast<double>(seg.size()))
       return false;
@@ -1854,7 +1855,7 @@ class MocarcDct final : public Scheme {
       }
     };
     code_dct(order);
-    // A time-first segment stays in the time domain if its estimate is below its DCT estimate times what the DCT
+    // A time-first segment stays in the time domain if its bits are below its DCT estimate times what the DCT
     // segments above took of theirs; else it is coded in the DCT after them, all at one depth (so none is another's
     // second reference), with its first reference if that one is coded by now and the chain stays short enough.
     double spent = 0, estimated = 0;
@@ -1891,7 +1892,7 @@ class MocarcDct final : public Scheme {
       code_dct(late);
       chans.insert(chans.end(), late.begin(), late.end());
     }
-    parallel_for(timed.size(), threads, [&](std::size_t i) { code_time_domain(cs, b, axis, L, base_bound, plans, timed[i], set, kept, stats, &drafts[timed[i]].time_q, &drafts[timed[i]].time, false); });
+    parallel_for(timed.size(), threads, [&](std::size_t i) { code_time_domain(cs, b, axis, L, base_bound, plans, timed[i], set, kept, stats, drafts[timed[i]], false); });
     // spec §3.5: a segment that no other names (as a reference or a copy's source) and costs more than
     // kTimeDomainTryBits per valid sample is also coded in the time domain, and the smaller kept: a channel that
     // jumps (the unlabelled trajectories of btkdata/Gait.trc: a point of one marker, then of another) costs the DCT
@@ -1905,9 +1906,7 @@ class MocarcDct final : public Scheme {
       const std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];
       if (named[c] || drafts[c].all_gap) continue;
       if (8.0 * static_cast<double>(seg.size()) <= kTimeDomainTryBits * static_cast<double>(drafts[c].valid_count)) continue;
-      code_time_domain(cs, b, axis, L, base_bound, plans, c, set, kept, stats,
-                       std::isfinite(drafts[c].time.rice) ? &drafts[c].time_q : nullptr,
-                       std::isfinite(drafts[c].time.rice) ? &drafts[c].time : nullptr, true);
+      code_time_domain(cs, b, axis, L, base_bound, plans, c, set, kept, stats, drafts[c], true);
     }
     for (const auto& [c, r] : copies) {
       std::vector<std::uint8_t>& seg = set.segments[c * L.n_blocks + b];

@@ -326,7 +326,7 @@ class ForwardBitWriter {
     held_ &= 7;
   }
   void put_long(std::uint64_t v, unsigned n) {  // n <= 128, v < 2^min(n, 64)
-    for (; n > 64; n -= 32) put(0, 32);
+    for (; n > 64; n -= std::min(n - 64, 32u)) put(0, std::min(n - 64, 32u));  // the zeros above v's 64 bits
     if (n > 32) {
       put(v >> 32, n - 32);
       v &= 0xFFFFFFFFu;
